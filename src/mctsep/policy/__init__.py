@@ -1,0 +1,1 @@
+"""The model: action priors, greedy action, critic. Knows prompts and models, never trees."""

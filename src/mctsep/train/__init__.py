@@ -1,0 +1,1 @@
+"""Datasets in TRL formats, and SFT / DPO with TRL + PEFT LoRA."""
