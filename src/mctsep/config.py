@@ -34,9 +34,18 @@ class PolicyConfig(Section):
     history_window: int | None = None
     # The paper's prompt lists the admissible actions in each turn.
     list_candidates: bool = True
+    # Prefix-cache bound: at most this many cached prompt prefixes, and (if set) this many MB.
     cache_entries: int = Field(64, ge=1)
-    cache_mb: float | None = None
+    cache_mb: float | None = Field(None, gt=0)
+    # Candidates scored per batched forward (memory grows with batch x prompt length).
+    score_batch: int = Field(64, ge=1)
+    # Free-form generation (WebShop search queries) stops here at the latest.
+    max_new_tokens: int = Field(32, ge=1)
+    # None = the policy model answers the self-critic question with another prompt.
     critic_model: str | None = None
+    critic_question: str = (
+        "Question: does the current state make progress toward the goal? Answer yes or no."
+    )
 
 
 class ConfigError(Exception):

@@ -1,1 +1,23 @@
-"""The model: action priors, greedy action, critic. Knows prompts and models, never trees."""
+"""The model: action priors, greedy action, critic. Knows prompts and models, never trees.
+
+Importing this package is cheap (no torch, no transformers): ``search/`` uses the protocol from
+``mctsep.policy.base``. The transformers backend is ``mctsep.policy.hf.HFPolicy``; model loading
+and the one-time GGUF conversion live in ``mctsep.policy.loading``.
+"""
+
+from mctsep.policy.base import GenerativePolicy, Policy, PolicyError, PolicyStats, greedy
+from mctsep.policy.matching import CommandMatch, nearest_command
+from mctsep.policy.prompts import SYSTEM_PROMPT, PromptRenderer, messages
+
+__all__ = [
+    "SYSTEM_PROMPT",
+    "CommandMatch",
+    "GenerativePolicy",
+    "Policy",
+    "PolicyError",
+    "PolicyStats",
+    "PromptRenderer",
+    "greedy",
+    "messages",
+    "nearest_command",
+]

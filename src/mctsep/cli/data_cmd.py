@@ -1,0 +1,23 @@
+"""``mctsep data``: put the ALFWorld games where the engine can read them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(help="Prepare data sets.", no_args_is_help=True)
+
+
+@app.command("unpack")
+def unpack(
+    source: Path = typer.Argument(..., help="Folder with the ALFWorld *.tar.xz archives."),
+    dest: Path = typer.Argument(..., help="Writable folder; becomes ALFWORLD_DATA."),
+) -> None:
+    """Unpack the ALFWorld archives once (a second call is a no-op)."""
+    from mctsep.data import unpack_alfworld
+
+    done = unpack_alfworld(source, dest)
+    msg = f"unpacked {', '.join(done)}" if done else "already unpacked"
+    Console(stderr=True).print(f"{msg} -> {dest} (export ALFWORLD_DATA={dest})", highlight=False)

@@ -1,0 +1,133 @@
+"""``mctsep envs``: look at the task sources, play a game by hand, replay the expert plans."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from mctsep.envs.alfworld import PAPER_TASK_TYPES
+from mctsep.envs.base import EnvError, Task
+from mctsep.envs.registry import ENV_NAMES, make_env, task_source
+
+app = typer.Typer(help="Environments: list, play, check expert plans.", no_args_is_help=True)
+console = Console()
+
+EnvOpt = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}.")
+DataOpt = typer.Option(None, "--data", help="ALFWorld data folder (default: $ALFWORLD_DATA).")
+
+
+def _select(tasks: list[Task], limit: int | None) -> list[Task]:
+    return tasks if limit is None else tasks[:limit]
+
+
+@app.command("list")
+def list_tasks(env: str = EnvOpt, data: str | None = DataOpt) -> None:
+    """Splits and task counts per task type."""
+    source = task_source(env, data)
+    table = Table(title=f"{env} tasks")
+    table.add_column("split")
+    for name in PAPER_TASK_TYPES:
+        table.add_column(name, justify="right")
+    table.add_column("total", justify="right", style="bold")
+    for split in source.splits():
+        counts = Counter(t.task_type for t in source.tasks(split))
+        table.add_row(split, *(str(counts[n]) for n in PAPER_TASK_TYPES), str(sum(counts.values())))
+    console.print(table)
+
+
+@app.command("expert")
+def expert(
+    split: str = typer.Option("valid_seen", help="Split to replay."),
+    env: str = EnvOpt,
+    data: str | None = DataOpt,
+    limit: int | None = typer.Option(None, help="Only the first N tasks of the split."),
+) -> None:
+    """Replay every expert plan on the real engine; print solved / total per task type."""
+    from mctsep.envs.expert_replay import replay_expert
+
+    tasks = _select(task_source(env, data).tasks(split), limit)
+    game = make_env(env, max_steps=10_000)
+    solved: Counter[str] = Counter()
+    total: Counter[str] = Counter()
+    failures: list[str] = []
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console) as bar:
+        job = bar.add_task(f"expert plans on {split}", total=len(tasks))
+        for task in tasks:
+            result = replay_expert(game, task)
+            total[task.task_type] += 1
+            if result.won and not result.reason:
+                solved[task.task_type] += 1
+            else:
+                failures.append(f"{task.id}: {result.reason}")
+            bar.advance(job)
+    table = Table(title=f"expert plans, {env} {split}")
+    table.add_column("task type")
+    table.add_column("solved / total", justify="right")
+    for name in PAPER_TASK_TYPES:
+        if total[name]:
+            table.add_row(name, f"{solved[name]} / {total[name]}")
+    table.add_row("all", f"{sum(solved.values())} / {sum(total.values())}", style="bold")
+    console.print(table)
+    for line in failures:
+        console.print(f"[red]failed[/] {line}", highlight=False)
+    if failures:
+        raise typer.Exit(1)
+
+
+@app.command("play")
+def play(
+    split: str = typer.Option("valid_seen", help="Split to take the task from."),
+    task: str = typer.Option("0", help="Task index in the split, or a substring of its id."),
+    env: str = EnvOpt,
+    data: str | None = DataOpt,
+    max_steps: int = typer.Option(50, help="Episode length cap."),
+) -> None:
+    """Play a task by hand. Type a command; 'actions' lists admissible ones, 'undo', 'quit'."""
+    tasks = task_source(env, data).tasks(split)
+    chosen = _pick(tasks, task)
+    game = make_env(env, max_steps=max_steps)
+    console.print(f"[bold]{chosen.task_type}[/] {chosen.id}", highlight=False)
+    console.print(game.reset(chosen), highlight=False)
+    history = [game.snapshot()]
+    while True:
+        try:
+            line = input("> ").strip()
+        except EOFError:
+            break
+        if line in ("quit", "exit"):
+            break
+        if line == "actions":
+            console.print("\n".join(game.actions()), highlight=False)
+            continue
+        if line == "undo":
+            if len(history) > 1:
+                history.pop()
+            game.restore(history[-1])
+            console.print(f"(back to step {len(history) - 1})")
+            continue
+        step = game.step(line)
+        history.append(game.snapshot())
+        console.print(step.observation, highlight=False)
+        if step.done:
+            verdict = "[green]won[/]" if step.won else "[red]episode over[/]"
+            console.print(f"{verdict} after {len(history) - 1} steps (progress {step.progress})")
+            break
+
+
+def _pick(tasks: list[Task], key: str) -> Task:
+    if key.isdigit():
+        index = int(key)
+        if index >= len(tasks):
+            raise EnvError(f"task index {index} out of range: the split has {len(tasks)} tasks")
+        return tasks[index]
+    matches = [t for t in tasks if key in t.id]
+    if not matches:
+        raise EnvError(f"no task id contains '{key}': run `mctsep envs list` to see the splits")
+    return matches[0]
+

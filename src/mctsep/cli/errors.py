@@ -1,0 +1,18 @@
+"""User-facing errors become one line on stderr and exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The exception types that mean 'bad input': each message already names the fix."""
+    from mctsep.config import ConfigError
+    from mctsep.envs.base import EnvError
+
+    found: list[type[Exception]] = [EnvError, ConfigError]
+    try:
+        from mctsep.policy.errors import PolicyError  # lands with the policy layer
+    except ImportError:
+        pass
+    else:
+        found.append(PolicyError)
+    return tuple(found)

@@ -1,0 +1,290 @@
+"""The transformers backend of :class:`~mctsep.policy.base.Policy`, built for MCTS's call pattern.
+
+A prior call costs, instead of one full forward per candidate:
+
+1. one prefill of the prompt's tokens that no cached prefix covers (``policy/cache.py``): along a
+   trajectory or down a tree that is only the new action + observation + candidate list;
+2. one batched forward of all candidate continuations on top of that prefix: the prefix cache is
+   expanded along the batch (``DynamicCache.batch_repeat_interleave``), candidates are
+   right-padded and masked.
+
+Scoring (the paper's pi_theta(a|s)): the continuation of a candidate is its tokens followed by the
+assistant's end-of-turn token (``PromptRenderer.continuation_ids``), so a candidate that is a
+prefix of another ("go to drawer 1" / "go to drawer 10") is not credited with the longer one's
+mass. Its score is the MEAN token log-probability (length normalisation); the prior is the
+softmax of the scores over the candidates. The result equals scoring every candidate with its own
+full forward and no cache (tests/policy/test_hf_policy.py, 1e-4 in float32).
+
+Not thread-safe: one policy object per search thread/process.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import torch
+from transformers import DynamicCache, GenerationConfig, PreTrainedModel, PreTrainedTokenizerBase
+
+from mctsep.policy.base import PolicyStats, greedy
+from mctsep.policy.cache import PrefixCache, fork, supports_prefix_reuse
+from mctsep.policy.prompts import CRITIC_QUESTION, SYSTEM_PROMPT, PromptRenderer
+from mctsep.state import State
+
+if TYPE_CHECKING:
+    from mctsep.config import PolicyConfig
+
+YES_WORDS = ("yes", "Yes", "YES")
+NO_WORDS = ("no", "No", "NO")
+
+
+class HFPolicy:
+    """prior / act / critic / generate on a local transformers causal LM."""
+
+    def __init__(
+        self,
+        model: PreTrainedModel,
+        tokenizer: PreTrainedTokenizerBase,
+        *,
+        history_window: int | None = None,
+        list_candidates: bool = True,
+        cache_entries: int = 64,
+        cache_mb: float | None = None,
+        score_batch: int = 64,
+        max_new_tokens: int = 32,
+        critic_question: str = CRITIC_QUESTION,
+        system_prompt: str = SYSTEM_PROMPT,
+        critic_policy: HFPolicy | None = None,
+        stats: PolicyStats | None = None,
+    ) -> None:
+        self.model = model
+        self.tokenizer = tokenizer
+        self.renderer = PromptRenderer(
+            tokenizer,
+            history_window=history_window,
+            list_candidates=list_candidates,
+            system_prompt=system_prompt,
+        )
+        self.cache = PrefixCache(cache_entries, cache_mb)
+        self.reuse = supports_prefix_reuse(model.config)
+        self.score_batch = score_batch
+        self.max_new_tokens = max_new_tokens
+        self.critic_question = critic_question
+        self.stats = stats if stats is not None else PolicyStats()
+        self.critic_policy = critic_policy
+        self.device = next(model.parameters()).device
+        pad = tokenizer.pad_token_id
+        self.pad_id = int(pad if pad is not None else self.renderer.end_of_turn_ids[-1])
+        self._yes_ids = self._first_token_ids(YES_WORDS)
+        self._no_ids = self._first_token_ids(NO_WORDS)
+
+    @classmethod
+    def from_config(cls, config: PolicyConfig) -> HFPolicy:
+        """Load ``config.model`` (None: the default SmolLM2) and, if set, the critic model."""
+        from mctsep.policy.loading import load_model
+
+        stats = PolicyStats()
+        common = {
+            "history_window": config.history_window,
+            "list_candidates": config.list_candidates,
+            "cache_entries": config.cache_entries,
+            "cache_mb": config.cache_mb,
+            "score_batch": config.score_batch,
+            "max_new_tokens": config.max_new_tokens,
+            "critic_question": config.critic_question,
+            "stats": stats,
+        }
+        critic = None
+        if config.critic_model is not None:
+            loaded_critic = load_model(config.critic_model, None, config.device, config.dtype)
+            critic = cls(loaded_critic.model, loaded_critic.tokenizer, **common)
+        loaded = load_model(config.model, config.adapter, config.device, config.dtype)
+        return cls(loaded.model, loaded.tokenizer, critic_policy=critic, **common)
+
+    @classmethod
+    def from_pretrained(cls, model: str | Path | None = None, **kwargs: object) -> HFPolicy:
+        """Convenience: ``HFPolicy.from_pretrained()`` is the default model with defaults."""
+        from mctsep.config import PolicyConfig
+
+        return cls.from_config(PolicyConfig(model=None if model is None else str(model), **kwargs))
+
+    # -- Policy protocol ---------------------------------------------------------------------
+
+    def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
+        scores = self.scores(state, candidates)
+        top = max(scores)
+        weights = [math.exp(s - top) for s in scores]
+        total = sum(weights)
+        return [w / total for w in weights]
+
+    def act(self, state: State, candidates: Sequence[str]) -> str:
+        return greedy(self.prior(state, candidates), candidates)
+
+    def critic(self, state: State) -> float:
+        """sigmoid(log P(yes) - log P(no)) for the first reply token after the critic question.
+
+        Both sides sum the case variants ("yes", "Yes", "YES"), as the model may capitalise.
+        """
+        if self.critic_policy is not None:
+            return self.critic_policy.critic(state)
+        self.stats.critic_calls += 1
+        ids = self.renderer.prompt_ids(state, None, question=self.critic_question)
+        _, logits = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
+        log_probs = logits.log_softmax(-1)
+        yes = torch.logsumexp(log_probs[self._yes_ids], 0)
+        no = torch.logsumexp(log_probs[self._no_ids], 0)
+        return float(torch.sigmoid(yes - no))
+
+    def generate(self, state: State, max_new_tokens: int | None = None) -> str:
+        """Greedy free text (no candidate list), decoded until end-of-turn or the token limit."""
+        self.stats.generate_calls += 1
+        limit = self.max_new_tokens if max_new_tokens is None else max_new_tokens
+        ids = self.renderer.prompt_ids(state, None)
+        kv, _ = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
+        # generate() needs at least one uncached input token: hand it the prompt's cache minus
+        # the last token (a view, no copy) and let it recompute that one position.
+        resume = fork(kv)
+        resume.crop(-1)
+        stop = [*self.renderer.stop_ids]
+        if self.tokenizer.eos_token_id is not None and self.tokenizer.eos_token_id not in stop:
+            stop.append(self.tokenizer.eos_token_id)
+        config = GenerationConfig(
+            do_sample=False,
+            max_new_tokens=limit,
+            eos_token_id=stop or None,
+            pad_token_id=self.pad_id,
+        )
+        input_ids = torch.tensor([ids], device=self.device)
+        with torch.inference_mode():
+            out = self.model.generate(
+                input_ids=input_ids,
+                attention_mask=torch.ones_like(input_ids),
+                past_key_values=resume,
+                generation_config=config,
+            )
+        new = out[0, len(ids) :].tolist()
+        self.stats.forwards += len(new)
+        self.stats.tokens_generated += len(new)
+        while new and new[-1] in stop:
+            new.pop()
+        return self.tokenizer.decode(new, skip_special_tokens=True).strip()
+
+    # -- scoring -----------------------------------------------------------------------------
+
+    def scores(self, state: State, candidates: Sequence[str]) -> list[float]:
+        """Length-normalised log-likelihood of each candidate as the assistant's reply."""
+        if not candidates:
+            raise ValueError("prior() needs at least one candidate")
+        self.stats.prior_calls += 1
+        ids = self.renderer.prompt_ids(state, candidates)
+        kv, last_logits = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
+        continuations = [self.renderer.continuation_ids(c) for c in candidates]
+        scores: list[float] = []
+        for start in range(0, len(continuations), self.score_batch):
+            chunk = continuations[start : start + self.score_batch]
+            totals = self._score_batch(kv, last_logits, chunk)
+            scores += [t / len(c) for t, c in zip(totals, chunk, strict=True)]
+        return scores
+
+    def _score_batch(
+        self, kv: DynamicCache, last_logits: torch.Tensor, continuations: list[list[int]]
+    ) -> list[float]:
+        """Summed log-probs of continuations after the prompt held in ``kv``, in one forward.
+
+        The first token of each continuation is scored with the prompt's last logits; the
+        continuation minus its last token is the batch input, right-padded (a real token then
+        only ever attends to real tokens; the mask covers the padding anyway).
+        """
+        first_lp = last_logits.log_softmax(-1)
+        firsts = [first_lp[c[0]] for c in continuations]
+        width = max(len(c) for c in continuations) - 1
+        if width == 0:
+            return [float(f) for f in firsts]
+        batch = len(continuations)
+        prompt_len = kv.get_seq_length()
+        inputs = torch.full((batch, width), self.pad_id, dtype=torch.long)
+        targets = torch.zeros((batch, width), dtype=torch.long)
+        real = torch.zeros((batch, width), dtype=torch.bool)
+        for i, c in enumerate(continuations):
+            n = len(c) - 1
+            inputs[i, :n] = torch.tensor(c[:-1])
+            targets[i, :n] = torch.tensor(c[1:])
+            real[i, :n] = True
+        mask = torch.cat([torch.ones((batch, prompt_len), dtype=torch.long), real.long()], dim=1)
+        expanded = fork(kv)
+        expanded.batch_repeat_interleave(batch)
+        with torch.inference_mode():
+            logits = self.model(
+                input_ids=inputs.to(self.device),
+                attention_mask=mask.to(self.device),
+                past_key_values=expanded,
+                use_cache=True,
+            ).logits.float()
+        self.stats.forwards += 1
+        self.stats.tokens_scored += int(real.sum())
+        targets, real = targets.to(self.device), real.to(self.device)
+        picked = logits.gather(-1, targets.unsqueeze(-1)).squeeze(-1) - logits.logsumexp(-1)
+        rest = (picked * real).sum(-1)
+        return [float(f + r) for f, r in zip(firsts, rest, strict=True)]
+
+    # -- prefill with reuse ------------------------------------------------------------------
+
+    def _prefill(
+        self, ids: list[int], checkpoints: Iterable[int] = ()
+    ) -> tuple[DynamicCache, torch.Tensor]:
+        """KV cache and last-position logits for ``ids``, prefilling only what is not cached.
+
+        The returned cache belongs to the prefix cache: fork it before extending it. Every
+        ``checkpoint`` (a length, e.g. the state's prefix inside a prompt with candidates) gets
+        an entry of its own, a cropped view of the same tensors.
+        """
+        n = len(ids)
+        match = self.cache.lookup(ids) if self.reuse else None
+        if match is not None and match.entry is not None and match.length == n == len(match.entry):
+            self.stats.cache_hits += 1
+            self.stats.tokens_reused += n
+            return match.entry.kv, match.entry.last_logits
+        start = 0
+        if match is not None and match.entry is not None and match.length > 0:
+            start = min(match.length, n - 1)  # at least one new token yields the last logits
+            kv = fork(match.entry.kv)
+            kv.crop(start - len(match.entry))  # transformers 5: a negative count to remove
+            self.stats.cache_hits += 1
+        else:
+            kv = DynamicCache(config=self.model.config)
+            self.stats.cache_misses += 1
+        marks = sorted({c for c in checkpoints if start < c < n} | {n})
+        keep = torch.tensor([m - 1 - start for m in marks], device=self.device)
+        with torch.inference_mode():
+            logits = (
+                self.model(
+                    input_ids=torch.tensor([ids[start:]], device=self.device),
+                    past_key_values=kv,
+                    use_cache=True,
+                    logits_to_keep=keep,
+                )
+                .logits[0]
+                .float()
+            )
+        self.stats.forwards += 1
+        self.stats.tokens_prefilled += n - start
+        self.stats.tokens_reused += start
+        if self.reuse:
+            for i, mark in enumerate(marks[:-1]):
+                view = fork(kv)
+                view.crop(mark - n)
+                self.cache.put(ids[:mark], view, logits[i])
+            self.cache.put(ids, kv, logits[-1])
+        return kv, logits[-1]
+
+    def _first_token_ids(self, words: Sequence[str]) -> torch.Tensor:
+        ids = sorted({self.tokenizer.encode(w, add_special_tokens=False)[0] for w in words})
+        return torch.tensor(ids, device=self.device)
+
+    def reset_cache(self) -> None:
+        """Drop every cached prefix (e.g. after the weights changed)."""
+        self.cache.clear()
+        if self.critic_policy is not None:
+            self.critic_policy.reset_cache()
