@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
@@ -105,7 +106,7 @@ def test_same_actions_give_same_observations(alfworld_tasks: AlfworldTasks) -> N
 def test_goal_parsing_covers_every_type(alfworld_tasks: AlfworldTasks) -> None:
     kinds = {}
     for task in first_of_each_type(alfworld_tasks.tasks("valid_seen")):
-        problem = json.loads(open(task.source).read())["pddl_problem"]
+        problem = json.loads(Path(task.source).read_text())["pddl_problem"]
         kinds[task.task_type] = parse_goal(problem)
     assert kinds["Heat&Place"].transform == "ishot"
     assert kinds["Pick-2&Place"].kind == "pick_two_obj_and_place"

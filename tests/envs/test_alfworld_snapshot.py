@@ -39,7 +39,8 @@ def random_walk(env: AlfworldEnv, task: Task, length: int, rng: random.Random) -
         if rng.random() < 0.05:
             action = "jump over the table"  # a command that changes nothing
         step = env.step(action)
-        frames.append(Frame(env.snapshot(), env.actions(), step.observation, step.won, step.progress))
+        frame = Frame(env.snapshot(), env.actions(), step.observation, step.won, step.progress)
+        frames.append(frame)
         if step.done:
             break
     return frames

@@ -51,7 +51,7 @@ _TASK_LINE = "Your task is to: "
 
 
 def data_root(data_path: str | Path | None = None) -> Path:
-    """The ALFWorld data folder: the argument, else $ALFWORLD_DATA, with a message naming the fix."""
+    """The ALFWorld data folder: the argument, else $ALFWORLD_DATA; errors name the fix."""
     raw = data_path if data_path is not None else os.environ.get("ALFWORLD_DATA")
     if not raw:
         raise EnvError(
@@ -288,6 +288,9 @@ class AlfworldEnv:
         from alfworld.agents.environment.alfred_tw_env import AlfredDemangler, AlfredInfos
         from textworld.envs.pddl import PddlEnv
 
+        from mctsep.envs import engine_speedups
+
+        engine_speedups.install()
         self.max_steps = max_steps
         infos = textworld.EnvInfos(won=True, admissible_commands=True, extras=["gamefile"])
         self._pddl = PddlEnv(infos)

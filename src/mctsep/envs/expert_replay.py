@@ -25,7 +25,8 @@ def replay_expert(env: Env, task: Task) -> ExpertResult:
     trace: list[float] = []
     for i, action in enumerate(plan, 1):
         if action not in env.actions():
-            return ExpertResult(task, False, i - 1, tuple(trace), f"step {i}: '{action}' not admissible")
+            reason = f"step {i}: '{action}' not admissible"
+            return ExpertResult(task, False, i - 1, tuple(trace), reason)
         step = env.step(action)
         trace.append(step.progress)
         if step.won:
