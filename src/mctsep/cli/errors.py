@@ -9,10 +9,7 @@ def user_errors() -> tuple[type[Exception], ...]:
     from mctsep.envs.base import EnvError
 
     found: list[type[Exception]] = [EnvError, ConfigError]
-    try:
-        from mctsep.policy.errors import PolicyError  # lands with the policy layer
-    except ImportError:
-        pass
-    else:
-        found.append(PolicyError)
+    from mctsep.policy.base import PolicyError
+
+    found.append(PolicyError)
     return tuple(found)

@@ -1,0 +1,250 @@
+"""MCTS-EP's search (paper, section 3.2), readable top to bottom.
+
+One episode per task. At every move, ``simulations`` times: select down the tree by PUCT, ask the
+self-critic whether the leaf is worth expanding, expand it with ``width`` children drawn from the
+policy's prior, simulate greedily to a terminal state or the lookahead depth ``max_depth``, score
+the final state with the outcome reward r_o (1 / 0.5 / 0), and back the discounted return up the
+path. Then the move goes to the most visited child, and the tree below it is kept. The whole
+tree, from the episode's first state, is what B and P are mined from (``search.extract``).
+
+Only the ``Env`` and ``Policy`` protocols are used. Every node keeps an environment snapshot, so
+moving around the tree is a restore, never a new engine or a replay.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from collections.abc import Callable
+
+from mctsep.config import SearchConfig
+from mctsep.envs.base import Env, Task
+from mctsep.policy.base import Policy
+from mctsep.search.tree import ROOT, Node, Rollout, Tree
+
+# --- the pure parts: selection score, child choice, backup ---------------------------------
+
+
+def puct_score(child: Node, parent_visits: int, c_puct: float, form: str) -> float:
+    """Q(s,a) + c_puct * pi(a|s) * U(N(s), N(s,a)); U as the paper writes it, or AlphaZero's."""
+    if form == "paper":
+        explore = math.sqrt(parent_visits / (1 + child.visits))
+    else:
+        explore = math.sqrt(parent_visits) / (1 + child.visits)
+    return child.q + c_puct * child.prior * explore
+
+
+def select_child(tree: Tree, index: int, c_puct: float, form: str) -> int:
+    """The child with the highest PUCT score; the first (highest prior) wins ties."""
+    node = tree.nodes[index]
+    return max(
+        node.children,
+        key=lambda c: puct_score(tree.nodes[c], node.visits, c_puct, form),
+    )
+
+
+def best_move(tree: Tree, index: int) -> int | None:
+    """The move actually taken: most visits, then highest Q, then highest prior."""
+    children = [c for c in tree.nodes[index].children if tree.nodes[c].visits > 0]
+    if not children:
+        return None
+    return max(children, key=lambda c: (tree.nodes[c].visits, tree.nodes[c].q,
+                                        tree.nodes[c].prior))
+
+
+def backup(tree: Tree, path: list[int], value: float, gamma: float) -> None:
+    """The paper's backup, leaf to root, for one simulation's return ``value`` at the leaf.
+
+    At each node s on the path (deepest first), with G the return arriving at s:
+    N(s) += 1; V(s) += G; Q(parent(s), a) += (G - Q) / N(s); then G <- gamma * G for the parent.
+    So V(s_t) gains gamma * r(s_{t+1}) and Q(s_t, a_t) moves toward the child's simulated value,
+    as in the paper's equations; Q(s, a) ends up as the mean return seen from the child.
+    """
+    g = value
+    for index in reversed(path):
+        node = tree.nodes[index]
+        node.visits += 1
+        node.value_sum += g
+        node.q += (g - node.q) / node.visits
+        g *= gamma
+
+
+# --- the search -----------------------------------------------------------------------------
+
+
+class MCTS:
+    """Runs the search for one task at a time on one environment with one policy."""
+
+    def __init__(
+        self,
+        env: Env,
+        policy: Policy,
+        config: SearchConfig,
+        on_move: Callable[[Tree, int], None] | None = None,
+    ) -> None:
+        self.env = env
+        self.policy = policy
+        self.cfg = config
+        self.on_move = on_move
+        self._at: int | None = None  # which node's state the environment is in, if any
+        self._rng = random.Random(config.seed)
+        self.env_steps = 0
+        self.policy_calls = 0
+
+    def search(self, task: Task) -> Tree:
+        start = time.perf_counter()
+        steps0, calls0 = self.env_steps, self.policy_calls
+        self._rng = random.Random(f"{self.cfg.seed}:{task.id}")
+        observation = self.env.reset(task)
+        tree = Tree.new(task, observation, self._candidates())
+        tree.snapshots[ROOT] = self.env.snapshot()
+        self._at = ROOT
+        move_root = ROOT
+        for _ in range(self.cfg.max_steps):
+            if tree.nodes[move_root].terminal:
+                break
+            for _ in range(self.cfg.simulations):
+                self._simulate(tree, move_root)
+            nxt = best_move(tree, move_root)
+            if nxt is None:
+                break
+            move_root = nxt
+            tree.moves.append(move_root)
+            if self.on_move:
+                self.on_move(tree, move_root)
+        tree.stats = {
+            "seconds": time.perf_counter() - start,
+            "env_steps": self.env_steps - steps0,
+            "policy_calls": self.policy_calls - calls0,
+            "nodes": len(tree.nodes),
+            "won": float(any(tree.nodes[m].won for m in tree.moves)),
+        }
+        tree.snapshots.clear()  # engine state is only valid for this run
+        return tree
+
+    # -- one simulation ----------------------------------------------------------------------
+
+    def _simulate(self, tree: Tree, move_root: int) -> None:
+        path = [move_root]
+        index = move_root
+        while True:
+            node = tree.nodes[index]
+            if node.terminal:
+                break
+            if not node.expanded:
+                if index == move_root or self._worth_expanding(tree, index):
+                    self._expand(tree, index)
+                if not node.children:
+                    break  # rejected by the critic, or nothing to expand: evaluate here
+            index = select_child(tree, index, self.cfg.c_puct, self.cfg.puct_form)
+            fresh = not tree.nodes[index].visited
+            self._visit(tree, index)
+            path.append(index)
+            if fresh:
+                break  # a leaf reached for the first time: evaluate it
+        leaf = tree.nodes[index]
+        if leaf.terminal:
+            value = leaf.progress
+        else:
+            budget = max(0, self.cfg.max_depth - (leaf.depth - tree.nodes[move_root].depth))
+            value = self._rollout(tree, index, budget)
+        backup(tree, path, value, self.cfg.gamma)
+
+    def _worth_expanding(self, tree: Tree, index: int) -> bool:
+        """The self-critic gate: expand s only if critic(s) > tau (asked once per node)."""
+        if not self.cfg.use_critic:
+            return True
+        node = tree.nodes[index]
+        if node.critic is None:
+            node.critic = float(self.policy.critic(tree.state(index)))
+            self.policy_calls += 1
+        return node.critic > self.cfg.critic_threshold
+
+    def _expand(self, tree: Tree, index: int) -> None:
+        node = tree.nodes[index]
+        node.expanded = True
+        candidates = node.candidates
+        if not candidates:
+            node.terminal = True  # a dead end: nothing can be done here
+            return
+        probs = list(self.policy.prior(tree.state(index), candidates))
+        self.policy_calls += 1
+        chosen = self._choose(probs)
+        total = sum(probs[i] for i in chosen) or 1.0
+        for i in sorted(chosen, key=lambda i: -probs[i]):
+            tree.add_child(index, candidates[i], probs[i] / total)
+
+    def _choose(self, probs: list[float]) -> list[int]:
+        k = min(self.cfg.width, len(probs))
+        order = sorted(range(len(probs)), key=lambda i: -probs[i])
+        if self.cfg.expansion == "top_k":
+            return order[:k]
+        chosen: list[int] = []
+        pool = list(range(len(probs)))
+        for _ in range(k):  # weighted sampling without replacement
+            weights = [max(probs[i], 1e-12) for i in pool]
+            pick = self._rng.choices(pool, weights=weights)[0]
+            chosen.append(pick)
+            pool.remove(pick)
+        return chosen
+
+    def _visit(self, tree: Tree, index: int) -> None:
+        """Traverse the edge into ``index``: step the engine the first time, restore after."""
+        node = tree.nodes[index]
+        if node.visited:
+            return
+        assert node.parent is not None and node.action is not None
+        self._goto(tree, node.parent)
+        step = self.env.step(node.action)
+        self.env_steps += 1
+        node.observation = step.observation
+        node.terminal = step.done
+        node.won = step.won
+        node.progress = step.progress
+        node.candidates = [] if step.done else self._candidates()
+        tree.snapshots[index] = self.env.snapshot()
+        self._at = index
+
+    def _goto(self, tree: Tree, index: int) -> None:
+        if self._at != index:
+            self.env.restore(tree.snapshots[index])
+            self._at = index
+
+    def _rollout(self, tree: Tree, index: int, budget: int) -> float:
+        """Greedy simulation from ``index``; returns gamma^k * r_o of the state it ends in.
+
+        The policy is greedy and the environment deterministic, so a second rollout from the
+        same node with the same budget would repeat the first; it is reused, not re-run.
+        """
+        node = tree.nodes[index]
+        for old in node.rollouts:
+            if len(old.actions) == budget or (old.done and len(old.actions) <= budget):
+                return self.cfg.gamma ** len(old.actions) * old.reward
+        self._goto(tree, index)
+        state = tree.state(index)
+        candidates = node.candidates
+        actions: list[str] = []
+        observations: list[str] = []
+        offered: list[list[str]] = []
+        reward, won, done = node.progress, False, False
+        for _ in range(budget):
+            action = self.policy.act(state, candidates)
+            self.policy_calls += 1
+            offered.append(candidates)
+            step = self.env.step(action)
+            self.env_steps += 1
+            actions.append(action)
+            observations.append(step.observation)
+            reward, won, done = step.progress, step.won, step.done
+            if done:
+                break
+            state = state.child(action, step.observation)
+            candidates = self._candidates()
+        self._at = None if actions else index
+        node.rollouts.append(Rollout(actions, observations, offered, reward, won, done))
+        return self.cfg.gamma ** len(actions) * reward
+
+    def _candidates(self) -> list[str]:
+        excluded = set(self.cfg.exclude_actions)
+        return [a for a in self.env.actions() if a not in excluded]

@@ -1,0 +1,152 @@
+"""The search tree as plain data: a flat list of slotted nodes addressed by index.
+
+Flat and index-addressed (as in DeepMind's mctx) so that a tree serialises to JSON and back
+without pointer chasing, can be saved mid-run, inspected, drawn, and mined for B and P. The
+environment snapshot of a node lives beside the tree (``Tree.snapshots``), never in the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mctsep.envs.base import Snapshot, Task
+from mctsep.state import State
+
+ROOT = 0
+
+
+@dataclass(slots=True)
+class Rollout:
+    """A greedy simulation from a node: what it did, what the engine said, what it earned."""
+
+    actions: list[str]
+    observations: list[str]
+    candidates: list[list[str]]  # admissible actions before each of ``actions`` (for prompts)
+    reward: float  # r_o of the final state
+    won: bool
+    done: bool  # ended in a terminal state (won, or the episode's step cap), not at the horizon
+
+
+@dataclass(slots=True)
+class Node:
+    parent: int | None
+    action: str | None  # the edge from the parent; None at the root
+    depth: int
+    prior: float = 1.0  # pi(a | parent state), renormalised over the expanded children
+    observation: str | None = None  # None until the edge is first traversed
+    candidates: list[str] = field(default_factory=list)  # admissible actions in this state
+    children: list[int] = field(default_factory=list)
+    visits: int = 0  # N(s) == N(parent, a)
+    value_sum: float = 0.0  # V(s): sum of discounted returns backed up through s
+    q: float = 0.0  # Q(parent, a): running mean of the child's returns
+    critic: float | None = None
+    expanded: bool = False
+    terminal: bool = False
+    won: bool = False
+    progress: float = 0.0
+    rollouts: list[Rollout] = field(default_factory=list)
+
+    @property
+    def visited(self) -> bool:
+        return self.observation is not None
+
+
+@dataclass
+class Tree:
+    task: Task
+    goal: str
+    nodes: list[Node]
+    moves: list[int] = field(default_factory=list)  # the roots of successive moves
+    stats: dict[str, float] = field(default_factory=dict)
+    snapshots: dict[int, Snapshot] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def new(cls, task: Task, first_observation: str, candidates: list[str]) -> Tree:
+        root = Node(parent=None, action=None, depth=0, observation=first_observation)
+        root.candidates = candidates
+        return cls(task=task, goal=task.goal, nodes=[root], moves=[ROOT])
+
+    def add_child(self, parent: int, action: str, prior: float) -> int:
+        node = Node(parent=parent, action=action, depth=self.nodes[parent].depth + 1, prior=prior)
+        self.nodes.append(node)
+        index = len(self.nodes) - 1
+        self.nodes[parent].children.append(index)
+        return index
+
+    def path(self, index: int) -> list[int]:
+        """Node indices from the root to ``index``, inclusive."""
+        out = []
+        current: int | None = index
+        while current is not None:
+            out.append(current)
+            current = self.nodes[current].parent
+        return out[::-1]
+
+    def state(self, index: int) -> State:
+        """s_t of a visited node: the goal, the first observation, the (action, obs) pairs."""
+        steps = []
+        for i in self.path(index)[1:]:
+            node = self.nodes[i]
+            assert node.action is not None and node.observation is not None
+            steps.append((node.action, node.observation))
+        return State(self.goal, self.nodes[ROOT].observation or "", tuple(steps))
+
+    def actions(self, index: int) -> list[str]:
+        return [self.nodes[i].action or "" for i in self.path(index)[1:]]
+
+    # -- persistence -----------------------------------------------------------------------
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "task": asdict(self.task),
+            "goal": self.goal,
+            "moves": self.moves,
+            "stats": self.stats,
+            "nodes": [_node_json(n) for n in self.nodes],
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Tree:
+        nodes = []
+        for raw in data["nodes"]:
+            raw = dict(raw)
+            raw["rollouts"] = [Rollout(**r) for r in raw.get("rollouts", [])]
+            nodes.append(Node(**raw))
+        return cls(
+            task=Task(**data["task"]),
+            goal=data["goal"],
+            nodes=nodes,
+            moves=list(data.get("moves", [ROOT])),
+            stats=dict(data.get("stats", {})),
+        )
+
+    def save(self, path: Path) -> None:
+        write_json_atomic(path, self.to_json())
+
+    @classmethod
+    def load(cls, path: Path) -> Tree:
+        return cls.from_json(json.loads(path.read_text()))
+
+
+def _node_json(node: Node) -> dict[str, Any]:
+    out = {name: getattr(node, name) for name in Node.__slots__ if name != "rollouts"}
+    out["rollouts"] = [asdict(r) for r in node.rollouts]
+    return out
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write to a temporary file in the same folder, then rename: no half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
