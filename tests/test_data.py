@@ -16,7 +16,8 @@ def make_archive(folder: Path, split: str, content: str) -> Path:
     path = folder / f"{split}.tar.xz"
     with tarfile.open(path, "w:xz") as tar:
         data = content.encode()
-        info = tarfile.TarInfo(f"json_2.1.1/{split}/pick_and_place_simple-A-None-B-1/t/game.tw-pddl")
+        name = f"json_2.1.1/{split}/pick_and_place_simple-A-None-B-1/t/game.tw-pddl"
+        info = tarfile.TarInfo(name)
         info.size = len(data)
         tar.addfile(info, io.BytesIO(data))
     return path

@@ -14,6 +14,7 @@ import tarfile
 import tempfile
 from pathlib import Path
 
+from mctsep.atomic import write_json
 from mctsep.envs.alfworld import GAMES_DIR
 from mctsep.envs.base import EnvError
 
@@ -50,8 +51,6 @@ def unpack_alfworld(source: Path, dest: Path) -> list[str]:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 split_dir.rename(target)
         done[archive.name] = _fingerprint(archive)
-        tmp_marker = marker.with_suffix(".tmp")
-        tmp_marker.write_text(json.dumps(done, indent=1))
-        tmp_marker.replace(marker)
+        write_json(marker, done, indent=1)
         extracted.append(archive.name)
     return extracted

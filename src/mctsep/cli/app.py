@@ -8,7 +8,7 @@ import click
 import typer
 from rich.console import Console
 
-from mctsep.cli import data_cmd, demo_cmd, envs_cmd
+from mctsep.cli import data_cmd, demo_cmd, envs_cmd, search_cmd
 from mctsep.cli.errors import user_errors
 
 app = typer.Typer(
@@ -21,6 +21,8 @@ app = typer.Typer(
 app.add_typer(envs_cmd.app, name="envs")
 app.add_typer(data_cmd.app, name="data")
 app.command("demo")(demo_cmd.demo)
+app.command("search")(search_cmd.search)
+app.command("verify")(search_cmd.verify)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,9 +6,9 @@ from collections import Counter
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from mctsep.cli.progress import task_progress
 from mctsep.envs.alfworld import PAPER_TASK_TYPES
 from mctsep.envs.base import EnvError, Task
 from mctsep.envs.registry import ENV_NAMES, make_env, task_source
@@ -54,9 +54,7 @@ def expert(
     solved: Counter[str] = Counter()
     total: Counter[str] = Counter()
     failures: list[str] = []
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TimeRemainingColumn())
-    with Progress(*columns, console=console) as bar:
+    with task_progress(console) as bar:
         job = bar.add_task(f"expert plans on {split}", total=len(tasks))
         for task in tasks:
             result = replay_expert(game, task)

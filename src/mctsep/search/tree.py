@@ -8,12 +8,11 @@ environment snapshot of a node lives beside the tree (``Tree.snapshots``), never
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mctsep.atomic import write_json
 from mctsep.envs.base import Snapshot, Task
 from mctsep.state import State
 
@@ -126,7 +125,7 @@ class Tree:
         )
 
     def save(self, path: Path) -> None:
-        write_json_atomic(path, self.to_json())
+        write_json(path, self.to_json())
 
     @classmethod
     def load(cls, path: Path) -> Tree:
@@ -138,15 +137,3 @@ def _node_json(node: Node) -> dict[str, Any]:
     out["rollouts"] = [asdict(r) for r in node.rollouts]
     return out
 
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write to a temporary file in the same folder, then rename: no half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
