@@ -276,6 +276,20 @@ def _copy_facts(state: Any) -> tuple[dict, dict, dict, Counter]:
 _epochs = itertools.count()
 
 
+def _alfworld_wrappers() -> tuple[type, type]:
+    """ALFWorld's own demangler and infos wrappers, imported without its side effect.
+
+    Importing ``alfworld`` sets ALFWORLD_DATA to ~/.cache/alfworld when it is unset, which would
+    turn a later "ALFWORLD_DATA is not set" into a misleading "has no json_2.1.1/" error.
+    """
+    before = os.environ.get("ALFWORLD_DATA")
+    from alfworld.agents.environment.alfred_tw_env import AlfredDemangler, AlfredInfos
+
+    if before is None:
+        os.environ.pop("ALFWORLD_DATA", None)
+    return AlfredDemangler, AlfredInfos
+
+
 class AlfworldEnv:
     """One real ALFWorld engine behind the Env protocol (``envs.base``).
 
@@ -285,8 +299,9 @@ class AlfworldEnv:
 
     def __init__(self, max_steps: int = 50) -> None:
         import textworld
-        from alfworld.agents.environment.alfred_tw_env import AlfredDemangler, AlfredInfos
         from textworld.envs.pddl import PddlEnv
+
+        AlfredDemangler, AlfredInfos = _alfworld_wrappers()
 
         from mctsep.envs import engine_speedups
 

@@ -29,6 +29,7 @@ __all__ = [
     "TASK_TYPES",
     "GeneratedTasks",
     "game_data",
+    "goal_for_seed",
     "seed_of",
     "spec_for_seed",
     "task_for_seed",
@@ -81,12 +82,16 @@ def game_data(seed: int) -> dict[str, Any]:
     return data
 
 
+def goal_for_seed(seed: int) -> str:
+    """The task description the game's first observation ends with (without "Your task is to:")."""
+    return render.goal_text(spec_for_seed(seed))
+
+
 def task_for_seed(seed: int, split: str) -> Task:
     spec = spec_for_seed(seed)
-    spec_goal = render.goal_text(spec)
     return Task(
         id=f"generated/{split}/{seed}",
-        goal=spec_goal,
+        goal=render.goal_text(spec),
         task_type=PAPER_NAMES[spec.task_type],
         source=f"{SOURCE_PREFIX}{seed}",
         env="alfworld",

@@ -32,14 +32,22 @@ PAPER_NAMES: dict[str, str] = {
     "pick_two_obj_and_place": "Pick-2&Place",
 }
 
-# Room kinds each task type occurs in among the real games.
-TASK_KINDS: dict[str, tuple[str, ...]] = {
-    "pick_and_place_simple": ("kitchen", "living", "bedroom", "bath"),
-    "look_at_obj_in_light": ("bedroom", "living"),
-    "pick_clean_then_place_in_recep": ("kitchen", "bath"),
-    "pick_heat_then_place_in_recep": ("kitchen",),
-    "pick_cool_then_place_in_recep": ("kitchen",),
-    "pick_two_obj_and_place": ("kitchen", "living", "bedroom", "bath"),
+# The state change each transform task asks for: command verb, affordance, appliance type (the
+# domain's CleanObject/HeatObject/CoolObject accept only these receptacle types).
+TRANSFORMS: dict[str, tuple[str, str, str]] = {
+    "pick_clean_then_place_in_recep": ("clean", "cleanable", "SinkBasin"),
+    "pick_heat_then_place_in_recep": ("heat", "heatable", "Microwave"),
+    "pick_cool_then_place_in_recep": ("cool", "coolable", "Fridge"),
+}
+
+# Room kinds each task type occurs in, with how many real games of the type each kind holds.
+TASK_KINDS: dict[str, dict[str, int]] = {
+    "pick_and_place_simple": {"kitchen": 92, "living": 231, "bedroom": 257, "bath": 291},
+    "look_at_obj_in_light": {"bedroom": 286, "living": 54},
+    "pick_clean_then_place_in_recep": {"kitchen": 547, "bath": 167},
+    "pick_heat_then_place_in_recep": {"kitchen": 500},
+    "pick_cool_then_place_in_recep": {"kitchen": 586},
+    "pick_two_obj_and_place": {"kitchen": 129, "living": 237, "bedroom": 260, "bath": 256},
 }
 
 # (object, target receptacle) pairs seen at least twice per task type in the real games; the
@@ -285,7 +293,6 @@ _OBJECTS: dict[str, str] = {
         Towel 1.0 TowelHolder 98
         TissueBox 0.25 CounterTop 35 Shelf 30 Drawer 19 Cabinet 5 Cart 4
         DishSponge 0.23 BathtubBasin 19 CounterTop 19 Drawer 18 SinkBasin 10 Shelf 9 Toilet 9
-        PaperTowelRoll 0.16 CounterTop 33 Toilet 31 Shelf 18 GarbageCan 12 Cart 6
     """,
 }
 
@@ -448,7 +455,7 @@ HOLDS: dict[str, frozenset[str]] = {r: frozenset(v.split()) for r, v in CAN_CONT
 
 
 def _pair(word: str) -> tuple[str, str]:
-    """``"Mug>CoffeeMachine"`` -> ``("Mug", "CoffeeMachine")``; a look task's ``"Mug"`` -> ``("Mug", "")``."""
+    """``"Mug>CoffeeMachine"`` -> ``("Mug", "CoffeeMachine")``; a look task's ``"Mug"``: no recep"""
     obj, _, recep = word.partition(">")
     return obj, recep
 

@@ -12,18 +12,20 @@ import importlib.util
 import runpy
 from collections import Counter
 from functools import lru_cache
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
 from mctsep.envs.base import EnvError
 from mctsep.envs.generated import catalog as cat
-from mctsep.envs.generated.scene import Receptacle, Scene, Spec, Thing
+from mctsep.envs.generated.scene import Scene, Spec, Thing
 
 # Constants the domain's actions name (CleanObject, HeatObject, CoolObject, SliceObject): the
 # problem must declare them even when no instance exists, or translation fails.
 _DOMAIN_OTYPES = ("ButterKnife", "Knife", "Sink")
 _DOMAIN_RTYPES = ("Fridge", "Microwave", "SinkBasin")
 _INDENT = "        "
+_by_id = attrgetter("id")
 
 
 @lru_cache(maxsize=1)
@@ -101,15 +103,11 @@ def _objects_block(scene: Scene) -> str:
     lines += [f"{_INDENT}{t}Type - otype" for t in _otypes(scene)]
     lines += [f"{_INDENT}{t}Type - rtype" for t in _rtypes(scene)]
     lines.append("")
-    lines += [f"{_INDENT}{t.id} - object" for t in sorted(scene.things, key=lambda t: t.id)]
-    lines += [f"{_INDENT}{r.id} - receptacle" for r in sorted(scene.receptacles, key=_rid)]
+    lines += [f"{_INDENT}{t.id} - object" for t in sorted(scene.things, key=_by_id)]
+    lines += [f"{_INDENT}{r.id} - receptacle" for r in sorted(scene.receptacles, key=_by_id)]
     locations = sorted({r.location for r in scene.receptacles} | {scene.agent_location})
     lines += [f"{_INDENT}{loc} - location" for loc in locations]
     return "\n".join(lines)
-
-
-def _rid(r: Receptacle) -> str:
-    return r.id
 
 
 def _traits(thing: Thing) -> list[str]:
@@ -120,8 +118,8 @@ def _traits(thing: Thing) -> list[str]:
 
 def _facts(scene: Scene) -> list[str]:
     """The init facts, grouped in the order real problems list them."""
-    things = sorted(scene.things, key=lambda t: t.id)
-    recs = sorted(scene.receptacles, key=_rid)
+    things = sorted(scene.things, key=_by_id)
+    recs = sorted(scene.receptacles, key=_by_id)
     present = {t.otype for t in things}
     facts = [f"(receptacleType {r.id} {r.rtype}Type)" for r in recs]
     facts += [f"(objectType {t.id} {t.otype}Type)" for t in things]
@@ -132,17 +130,17 @@ def _facts(scene: Scene) -> list[str]:
         facts += [f"({trait} {t.id})" for t in things if trait in _traits(t)]
     facts += [f"(openable {r.id})" for r in recs if r.openable]
     facts.append(f"(atLocation agent1 {scene.agent_location})")
-    facts += [f"(isCool {t.id})" for t in things if _cold(scene, t)]
+    fridges = {r.id for r in recs if r.rtype == "Fridge"}
+    facts += [f"(isCool {t.id})" for t in things if _cold(scene, t, fridges)]
     facts += [f"(inReceptacle {t.id} {t.receptacle})" for t in things if t.receptacle]
     facts += [f"(receptacleAtLocation {r.id} {r.location})" for r in recs]
     facts += [f"(objectAtLocation {t.id} {t.location})" for t in things]
     return facts
 
 
-def _cold(scene: Scene, thing: Thing) -> bool:
+def _cold(scene: Scene, thing: Thing, fridges: set[str]) -> bool:
     """Real fridges sometimes start with their coolable contents already cold."""
-    in_fridge = thing.receptacle is not None and thing.receptacle.startswith("Fridge_")
-    return scene.cool_in_fridge and in_fridge and "coolable" in _traits(thing)
+    return scene.cool_in_fridge and thing.receptacle in fridges and "coolable" in _traits(thing)
 
 
 def problem_text(scene: Scene) -> str:
@@ -204,13 +202,6 @@ class _Plan:
         self.steps.append(f"use {self.names[oid]}")
 
 
-_TRANSFORMS = {
-    "pick_clean_then_place_in_recep": ("clean", "SinkBasin"),
-    "pick_heat_then_place_in_recep": ("heat", "Microwave"),
-    "pick_cool_then_place_in_recep": ("cool", "Fridge"),
-}
-
-
 def walkthrough(scene: Scene) -> list[str]:
     """The expert plan, built from the scene rather than searched for."""
     plan = _Plan(scene)
@@ -228,8 +219,8 @@ def walkthrough(scene: Scene) -> list[str]:
     count = 2 if task == "pick_two_obj_and_place" else 1
     for oid in scene.targets[:count]:
         plan.take(oid)
-        if task in _TRANSFORMS:
-            verb, appliance = _TRANSFORMS[task]
+        if task in cat.TRANSFORMS:
+            verb, _, appliance = cat.TRANSFORMS[task]
             plan.apply(verb, oid, appliance)
         plan.put(oid, scene.goal_receptacle)
     return plan.steps

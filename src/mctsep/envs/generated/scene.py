@@ -9,12 +9,15 @@ from __future__ import annotations
 import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 from mctsep.envs.generated import catalog as cat
 from mctsep.envs.generated.catalog import ReceptacleSlot
 
 MIN_RECEPTACLES = 6
 MAX_RECEPTACLES = 12
+# How often the first instance of the task's object is put behind a door when one can hold it.
+CLOSED_TARGET_CHANCE = 0.2
 _HORIZONS = (-30, 0, 15, 30, 45, 60)
 
 
@@ -71,11 +74,8 @@ def _feasible(task: str, kind: str, obj: str, recep: str) -> bool:
     objects = {o.otype for o in cat.OBJECTS[kind]}
     if obj not in objects:
         return False
-    needs = {"pick_clean_then_place_in_recep": ("cleanable", "SinkBasin"),
-             "pick_heat_then_place_in_recep": ("heatable", "Microwave"),
-             "pick_cool_then_place_in_recep": ("coolable", "Fridge")}
-    if task in needs:
-        trait, appliance = needs[task]
+    if task in cat.TRANSFORMS:
+        _, trait, appliance = cat.TRANSFORMS[task]
         if trait not in cat.TRAITS.get(obj, ()) or appliance not in layout:
             return False
     if task == "look_at_obj_in_light":
@@ -88,21 +88,26 @@ def _homes(kind: str, obj: str, recep: str) -> list[str]:
     return [s.rtype for s in cat.LAYOUTS[kind] if s.rtype != recep and cat.can_hold(s.rtype, obj)]
 
 
-def _candidates(task: str) -> list[tuple[str, str, str]]:
-    return [
-        (kind, obj, recep)
-        for kind in cat.TASK_KINDS[task]
-        for obj, recep in cat.TASK_PAIRS[task]
-        if _feasible(task, kind, obj, recep)
-    ]
+def _candidates(task: str, kind: str) -> list[tuple[str, str]]:
+    return [(obj, recep) for obj, recep in cat.TASK_PAIRS[task]
+            if _feasible(task, kind, obj, recep)]
 
 
-CANDIDATES: dict[str, list[tuple[str, str, str]]] = {t: _candidates(t) for t in cat.TASK_TYPES}
+# Per task type, per room kind: the (object, receptacle) pairs a scene can stage.
+CANDIDATES: dict[str, dict[str, list[tuple[str, str]]]] = {
+    task: {kind: _candidates(task, kind) for kind in kinds}
+    for task, kinds in cat.TASK_KINDS.items()
+}
 
 
 def draw_spec(rng: random.Random, seed: int, task_type: str, n_templates: int) -> Spec:
-    """The first draws of a seed's stream: the task; the scene continues the same stream."""
-    kind, obj, recep = rng.choice(CANDIDATES[task_type])
+    """The first draws of a seed's stream: the task; the scene continues the same stream.
+
+    The room kind is drawn as often as real games of the type use it, then a pair uniformly.
+    """
+    kinds = [k for k, pairs in CANDIDATES[task_type].items() if pairs]
+    kind = rng.choices(kinds, [cat.TASK_KINDS[task_type][k] for k in kinds])[0]
+    obj, recep = rng.choice(CANDIDATES[task_type][kind])
     toggle = "DeskLamp" if task_type == "look_at_obj_in_light" else ""
     return Spec(seed, task_type, kind, obj, recep, toggle, rng.randrange(n_templates))
 
@@ -114,9 +119,8 @@ def _required(spec: Spec, rng: random.Random) -> list[str]:
     """Receptacle types the task cannot do without: goal, appliance, lamp host, a start place."""
     layout = [s.rtype for s in cat.LAYOUTS[spec.kind]]
     need = [spec.recep] if spec.recep else []
-    need += {"pick_clean_then_place_in_recep": ["SinkBasin"],
-             "pick_heat_then_place_in_recep": ["Microwave"],
-             "pick_cool_then_place_in_recep": ["Fridge"]}.get(spec.task_type, [])
+    if spec.task_type in cat.TRANSFORMS:
+        need.append(cat.TRANSFORMS[spec.task_type][2])
     if spec.toggle:
         hosts = [h for h in cat.LAMP_HOSTS if h in layout]
         need.append(rng.choices(hosts, [cat.LAMP_HOSTS[h] for h in hosts])[0])
@@ -167,7 +171,7 @@ def _trim(counts: dict[str, int], layout: tuple[ReceptacleSlot, ...], required: 
 def _receptacles(scene: Scene, counts: dict[str, int], rng: random.Random) -> None:
     for rtype, n in counts.items():
         for _ in range(n):
-            rid = _unique(scene, lambda: _receptacle_id(rtype, rng))
+            rid = _unique(scene, partial(_receptacle_id, rtype, rng))
             location = _unique(scene, lambda: _location(rng))
             openable = rng.random() < cat.OPENABLE.get(rtype, 0.0)
             scene.receptacles.append(Receptacle(rid, rtype, location, openable))
@@ -247,17 +251,31 @@ def _host_xyz(rid: str) -> tuple[float, float, float]:
 
 
 def _targets(scene: Scene, rng: random.Random) -> None:
+    """Instances of the task's object; the expert takes the ones a planner would, in the open.
+
+    A pick task's instances never start in the goal's receptacle type (the goal would hold
+    already); a clean/heat/cool task may have a spare one there, still dirty, cold or warm.
+    """
     spec = scene.spec
-    n = rng.randint(2, 4) if spec.task_type == "pick_two_obj_and_place" else rng.choice((1, 1, 2, 3))
-    avoid = spec.recep if spec.task_type in ("pick_and_place_simple",
-                                             "pick_two_obj_and_place") else ""
-    closed_first = rng.random() < 0.35  # the target sometimes sits behind a closed door
+    pick_two = spec.task_type == "pick_two_obj_and_place"
+    n = rng.randint(2, 4) if pick_two else rng.choice((1, 1, 2, 3))
+    picking = spec.task_type in ("pick_and_place_simple", "pick_two_obj_and_place")
+    closed_first = rng.random() < CLOSED_TARGET_CHANCE
     for i in range(n):
-        # The expert's instances never start in the goal's receptacle type.
-        thing = _place(scene, spec.obj, rng, avoid=spec.recep if i < 2 else avoid,
-                       closed=closed_first and i == 0)
+        avoid = spec.recep if picking or i < 2 else ""
+        thing = _place(scene, spec.obj, rng, avoid=avoid, closed=closed_first and i == 0)
         if thing is not None:
             scene.targets.append(thing.id)
+    scene.targets.sort(key=lambda oid: _expert_rank(scene, oid))
+
+
+def _expert_rank(scene: Scene, oid: str) -> tuple[bool, bool]:
+    host = next(r for r in scene.receptacles if r.id == _host_of(scene, oid))
+    return host.rtype == scene.spec.recep, host.openable
+
+
+def _host_of(scene: Scene, oid: str) -> str | None:
+    return next(t.receptacle for t in scene.things if t.id == oid)
 
 
 def _lamps(scene: Scene, rng: random.Random) -> None:
@@ -281,18 +299,19 @@ def _lamp(scene: Scene, otype: str, host: Receptacle, rng: random.Random, *,
 
 
 def _distractors(scene: Scene, rng: random.Random) -> None:
-    """Other things a real room of this kind holds, about two per receptacle in all."""
+    """Other things a real room of this kind holds, one to two per receptacle in all.
+
+    Types are drawn in a weighted random order (weight: how many real rooms hold the type), so
+    common things (knives in kitchens, pillows in bedrooms) come first and rare ones now and then.
+    """
     budget = rng.randint(len(scene.receptacles), 2 * len(scene.receptacles))
     pool = [o for o in cat.OBJECTS[scene.spec.kind] if o.otype != scene.spec.obj]
-    rng.shuffle(pool)
-    for kind in pool:
+    keys = [rng.random() ** (1.0 / o.chance) for o in pool]
+    for i in sorted(range(len(pool)), key=keys.__getitem__, reverse=True):
+        copies = min(budget, rng.choice((1, 1, 1, 2, 2, 3)))
+        budget -= sum(_place(scene, pool[i].otype, rng) is not None for _ in range(copies))
         if budget <= 0:
             break
-        if rng.random() >= kind.chance * 0.6:
-            continue
-        for _ in range(rng.choice((1, 1, 1, 2, 2, 3))):
-            if _place(scene, kind.otype, rng) is not None:
-                budget -= 1
 
 
 def _goal_receptacle(scene: Scene, rng: random.Random) -> None:
