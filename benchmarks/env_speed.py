@@ -11,8 +11,12 @@ side by side in this one run. Prints one table.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import random
 import statistics
+import subprocess
+import sys
 import time
 
 from rich.console import Console
@@ -30,7 +34,11 @@ def main() -> None:
     parser.add_argument("--games", type=int, default=6, help="games (cycling over task types)")
     parser.add_argument("--fast-repeats", type=int, default=200)
     parser.add_argument("--replay-repeats", type=int, default=2)
+    parser.add_argument("--steps-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.steps_only:
+        print(json.dumps(straight_play(args.split, args.games)))
+        return
 
     tasks = AlfworldTasks().tasks(args.split)
     by_type = {name: [t for t in tasks if t.task_type == name] for name in PAPER_TASK_TYPES}
@@ -50,10 +58,16 @@ def main() -> None:
             for depth in range(1, max(DEPTHS) + 1):
                 options = [a for a in env.actions() if a not in ("help", "look", "inventory")]
                 action = plan[depth - 1] if depth <= len(plan) - 1 else rng.choice(options)
-                t0 = time.perf_counter()
-                step = env.step(action)
-                step_times.append(time.perf_counter() - t0)
-                assert not step.done, "walk ended early; pick a longer max_steps"
+                before = env.snapshot()
+                while True:
+                    t0 = time.perf_counter()
+                    step = env.step(action)
+                    step_times.append(time.perf_counter() - t0)
+                    if not step.done:
+                        break
+                    env.restore(before)  # the walk must stay open to depth 20: not that one
+                    options.remove(action)
+                    action = rng.choice(options)
                 if depth in DEPTHS:
                     snaps[depth] = env.snapshot()
             end = env.snapshot()
@@ -70,14 +84,23 @@ def main() -> None:
                     env.restore(Snapshot(snap.task, snap.actions))  # no payload: replay
                     slow[depth].append(time.perf_counter() - t0)
 
-    table = Table(title=f"ALFWorld engine, {len(chosen)} games of {args.split}")
-    for col in ("measure", "value"):
-        table.add_column(col, justify="right" if col == "value" else "left")
-    mean_step = statistics.fmean(step_times)
-    table.add_row("steps / s (straight play)", f"{1 / mean_step:.1f}")
-    table.add_row("ms / step (median)", f"{statistics.median(step_times) * 1e3:.1f}")
+    # The engine speedups patch textworld process-wide: the unpatched engine runs in a child.
+    env_vars = {**os.environ, "MCTSEP_ENGINE_SPEEDUPS": "0"}
+    child = subprocess.run(
+        [sys.executable, __file__, "--steps-only", "--split", args.split, "--games",
+         str(args.games)], capture_output=True, text=True, env=env_vars, check=True,
+    )
+    unpatched = json.loads(child.stdout)
+    patched = straight_play(args.split, args.games)
+    table = Table(title=f"ALFWorld engine, straight play on {len(chosen)} games of {args.split}")
+    for col in ("measure", "textworld as is", "with mctsep's memoisation", "ratio"):
+        table.add_column(col, justify="left" if col == "measure" else "right")
+    for name in ("steps / s", "load + reset s"):
+        a, b = unpatched[name], patched[name]
+        ratio = b / a if name == "steps / s" else a / b
+        table.add_row(name, f"{a:.2f}", f"{b:.2f}", f"{ratio:.1f}x")
     console.print(table)
-    cost = Table(title="returning to a state at depth d (from depth 20)")
+    cost = Table(title="returning to a state at depth d (from depth 20), memoised engine")
     for col in ("depth", "restore ms", "reset + replay ms", "ratio"):
         cost.add_column(col, justify="right")
     for depth in DEPTHS:
@@ -85,6 +108,25 @@ def main() -> None:
         s_ms = statistics.median(slow[depth]) * 1e3
         cost.add_row(str(depth), f"{f_ms:.3f}", f"{s_ms:.0f}", f"{s_ms / f_ms:,.0f}x")
     console.print(cost)
+
+
+def straight_play(split: str, games: int) -> dict[str, float]:
+    """Steps/s of a seeded random walk and the load + reset time, in this process's engine."""
+    tasks = AlfworldTasks().tasks(split)
+    rng = random.Random(1)
+    env = AlfworldEnv(max_steps=1000)
+    steps, step_s, load_s = 0, 0.0, 0.0
+    for task in tasks[:: max(1, len(tasks) // games)][:games]:
+        t0 = time.perf_counter()
+        env.reset(task)
+        load_s += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for _ in range(15):
+            if env.step(rng.choice(env.actions())).done:
+                break
+            steps += 1
+        step_s += time.perf_counter() - t0
+    return {"steps / s": steps / step_s, "load + reset s": load_s / games}
 
 
 if __name__ == "__main__":
