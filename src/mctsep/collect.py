@@ -32,9 +32,7 @@ from mctsep.train.datasets import dpo_rows, sft_rows, write_jsonl
 
 
 def tree_name(task: Task) -> str:
-    """A file name for a task's tree: its id without the common prefix and suffix."""
-    name = task.id.removeprefix("json_2.1.1/").removesuffix("/game.tw-pddl")
-    return name.replace("/", "__") + ".json"
+    return task.slug + ".json"
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,6 +34,12 @@ class Task:
     source: str
     env: str = "alfworld"
 
+    @property
+    def slug(self) -> str:
+        """A file name for per-task outputs: the id without ALFWorld's common prefix/suffix."""
+        name = self.id.removeprefix("json_2.1.1/").removesuffix("/game.tw-pddl")
+        return name.replace("/", "__")
+
 
 @dataclass(frozen=True, slots=True)
 class Step:
