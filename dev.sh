@@ -24,6 +24,12 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "$want" > "$stamp"
 fi
 
+# Headless Chromium renders the report in the report tests (Debian's package, as root only).
+if [ "${1:-}" = "test" ] && ! command -v chromium >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  echo "[dev.sh] installing Debian's chromium for the report tests" >&2
+  apt-get update -qq >/dev/null && apt-get install -y -qq chromium >/dev/null
+fi
+
 # ALFWorld games: use $ALFWORLD_DATA when set, else unpack ../shared/alfworld once into a cache.
 if [ -z "${ALFWORLD_DATA:-}" ] && [ -d "$here/../shared/alfworld" ]; then
   cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/alfworld"
@@ -36,7 +42,7 @@ shift || true
 case "$cmd" in
   test)
     # In CI the real-engine tests must run, never skip for want of data.
-    if [ "${CI:-}" = "true" ]; then export MCTSEP_REQUIRE_ALFWORLD=1; fi
+    if [ "${CI:-}" = "true" ]; then export MCTSEP_REQUIRE_ALFWORLD=1 MCTSEP_REQUIRE_CHROMIUM=1; fi
     "$venv/bin/ruff" check src tests benchmarks
     exec "$venv/bin/python" -m pytest "$@"
     ;;

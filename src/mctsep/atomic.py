@@ -22,6 +22,7 @@ def atomic_open(path: Path) -> Iterator[IO[str]]:
     try:
         with os.fdopen(fd, "w") as fh:
             yield fh
+        os.chmod(tmp, 0o644)  # mkstemp makes files private; results are meant to be shared
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

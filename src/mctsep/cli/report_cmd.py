@@ -1,0 +1,22 @@
+"""``mctsep report``: render a run folder as an offline HTML page (plots, tables, trees)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+console = Console()
+
+
+def report(
+    run: Path = typer.Argument(..., help="A run folder (the --out of a training run)."),
+) -> None:
+    """Write report.html, plots/ and trees/ inside RUN; open report.html in any browser."""
+    from mctsep.report import build_report
+
+    with console.status("drawing the report"):
+        out = build_report(run)
+    trees = len(list((run / "trees").glob("*.html"))) if (run / "trees").is_dir() else 0
+    console.print(f"report -> {out} ({trees} tree pages in {run / 'trees'})", highlight=False)

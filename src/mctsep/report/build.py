@@ -1,0 +1,281 @@
+"""``build_report``: a run folder -> ``report.html`` + ``plots/*.png`` + ``trees/*.html``.
+
+Everything is derived from the run's files (layout.py) and nothing else, so the report can be
+rebuilt at any moment of a run, from a copy of the folder, on a machine without a model. Every
+output is written atomically, so a browser refreshing during a rebuild never sees half a page.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from mctsep import __version__
+from mctsep.atomic import atomic_open
+from mctsep.eval import PAPER_ROWS, comparison_table, markdown_table
+from mctsep.report.data import Iteration, Run, load_run
+from mctsep.report.html import esc, markdown_to_html, note, page, parse_markdown_table, table
+from mctsep.report.html import yes_no as yn
+from mctsep.report.plots import Plot, draw_all
+from mctsep.report.tree_page import render_tree_page, tree_facts
+
+SECTIONS = (("status", "Run status"), ("evaluation", "Evaluation"), ("data", "B and P"),
+            ("training", "Training"), ("cost", "Search cost"), ("trees", "Search trees"),
+            ("config", "Config"))
+
+
+def build_report(run_dir: Path) -> Path:
+    """Write the report of ``run_dir`` and return the path of ``report.html``.
+
+    Raises ``ConfigError`` when ``run_dir`` is missing or is not a run folder.
+    """
+    run_dir = Path(run_dir)
+    run = load_run(run_dir)
+    plots = draw_all(run, run_dir / "plots")
+    trees = write_tree_pages(run)
+    body = "\n".join([
+        _header(run),
+        _status(run),
+        _evaluation(run, plots["eval"]),
+        _data(run, plots["yield"]),
+        _training(run, plots["sft"], plots["dpo"]),
+        _cost(run, plots["cost"]),
+        _trees(trees),
+        _config(run),
+    ])
+    out = run_dir / "report.html"
+    write_page(out, page(f"mctsep report: {run_dir.name}", body))
+    return out
+
+
+def write_page(path: Path, text: str) -> None:
+    with atomic_open(path) as fh:
+        fh.write(text)
+
+
+def tree_page_name(iteration: Iteration, tree_path: Path) -> str:
+    return f"{iteration.name}__{tree_path.stem}.html"
+
+
+def write_tree_pages(run: Run) -> list[dict[str, Any]]:
+    """One page per saved tree under ``<run>/trees/``; the rows of the report's tree index."""
+    rows = []
+    for it in run.iterations:
+        for path in it.trees:
+            try:
+                data = json.loads(path.read_text())
+                facts = tree_facts(data)
+            except (OSError, ValueError, TypeError, AttributeError, KeyError) as exc:
+                run.problems.append(f"could not read {path.relative_to(run.root)}: {exc}")
+                continue
+            name = tree_page_name(it, path)
+            write_page(run.root / "trees" / name,
+                       render_tree_page(data, f"{it.name} / {path.stem}"))
+            task = data.get("task", {})
+            rows.append({"iteration": it.name, "task": path.stem,
+                         "type": task.get("task_type", "?"), "href": f"trees/{name}", **facts})
+    return rows
+
+
+# --- sections -------------------------------------------------------------------------------
+
+
+def _section(key: str, *content: str) -> str:
+    title = dict(SECTIONS)[key]
+    return f"<section id=\"{key}\"><h2>{esc(title)}</h2>\n" + "\n".join(content) + "</section>"
+
+
+def _figure(plot: Plot) -> str:
+    if plot.path is None:
+        return note(plot.note)
+    caption = f"<figcaption>{esc(plot.note)}</figcaption>" if plot.note else ""
+    src = f"plots/{plot.path.name}"
+    return (f"<figure><img src=\"{esc(src)}\" alt=\"{esc(plot.title)}\">"
+            f"{caption}</figure>")
+
+
+def _header(run: Run) -> str:
+    when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    toc = "".join(f"<a href=\"#{k}\">{esc(t)}</a>" for k, t in SECTIONS)
+    out = [f"<h1>MCTS-EP run report: {esc(run.root.name)}</h1>",
+           f"<p class=\"sub\">{esc(run.root.resolve())} &middot; generated {when} by mctsep "
+           f"{esc(__version__)} &middot; rebuild with <code>mctsep report {esc(run.root)}</code>"
+           "</p>",
+           f"<nav class=\"toc\">{toc}</nav>"]
+    out += [f"<p class=\"warn\">{esc(p)}</p>" for p in run.problems]
+    return "\n".join(out)
+
+
+def _status(run: Run) -> str:
+    """What exists for each stage: a partial run shows where it stopped."""
+    rows = []
+    for stage in run.stages:
+        it = next((i for i in run.iterations if i.name == stage.name), None)
+        sft = "-" if it is None else yn(it.sft_log is not None)
+        if it is None or it.index == 0:  # base and iter_0 (imitation only): no search, no DPO
+            search = dpo = preference = trees = "-"
+        else:
+            search = yn(it.summary is not None or bool(it.trees))
+            dpo, preference = yn(it.dpo_log is not None), yn(it.preference is not None)
+            trees = str(len(it.trees))
+        rows.append([esc(stage.label), yn(stage.report is not None), search, sft, dpo,
+                     preference, trees])
+    return _section("status", table(
+        ["stage", "eval.json", "search", "sft_log", "dpo_log", "preference", "trees"], rows,
+        raw=True, css="marks"))
+
+
+def _evaluation(run: Run, plot: Plot) -> str:
+    parts = [_figure(plot)]
+    stages = [s for s in run.stages if s.report and s.report.get("overall")]
+    if not stages:
+        return _section("evaluation", *parts)
+    for stage in stages:
+        parts.append(f"<h3>{esc(stage.label)}</h3>")
+        parts.append(markdown_to_html(markdown_table(stage.report)))  # type: ignore[arg-type]
+    parts.append("<h3>Comparison with the paper (Tables 1-2)</h3>")
+    parts.append(_comparison(stages))
+    return _section("evaluation", *parts)
+
+
+def _comparison(stages: list[Any]) -> str:
+    """Every stage's rows, then the paper's rows once (from ``eval.comparison_table``).
+
+    Model, split and attempts go under the method's name, in small type: as separate columns
+    they push the per-type numbers off a laptop screen.
+    """
+    paper_methods = {r["method"] for r in PAPER_ROWS}
+    header: list[str] = []
+    ours: list[list[str]] = []
+    paper: list[list[str]] = []
+    for stage in stages:
+        header, rows = parse_markdown_table(
+            comparison_table(stage.report, f"mctsep {stage.label}").splitlines())
+        ours += [r for r in rows if r[0] not in paper_methods]
+        paper = [r for r in rows if r[0] in paper_methods]
+    body = []
+    previous = None
+    for method, model, split, attempts, metric, *values in ours + paper:
+        cell = f"<strong>{esc(method)}</strong>"
+        if method != previous:
+            cell += (f"<div class=\"small\">{esc(model)} &middot; {esc(split)} &middot; "
+                     f"attempts: {esc(attempts)}</div>")
+        previous = method
+        body.append([cell, esc(metric), *(esc(v) for v in values)])
+    classes = ["ours"] * len(ours) + [""] * len(paper)
+    return (table([header[0], header[4], *header[5:]], body, classes, raw=True)
+            + note("Paper rows: ALFWorld valid_unseen; Reflexion uses several attempts. Ours: "
+                   "one greedy attempt per task on the split named in each row."))
+
+
+def _data(run: Run, plot: Plot) -> str:
+    rows = []
+    for it in run.iterations:
+        s = it.summary or []
+        if not s and it.b is None and it.expert_rows is None and it.sft_rows is None:
+            continue
+        rows.append([
+            it.name, len(s) if s else "-",
+            sum(bool(t.get("success_found")) for t in s) if s else "-",
+            sum(bool(t.get("won")) for t in s) if s else "-",
+            _opt(it.b), _opt(it.p), _opt(it.sft_rows), _opt(it.dpo_rows), _opt(it.expert_rows),
+        ])
+    parts = [_figure(plot)]
+    if rows:
+        parts.append(table(["iteration", "tasks searched", "success found", "episode won",
+                            "|B|", "|P|", "SFT rows", "DPO rows", "expert SFT rows"], rows))
+    return _section("data", *parts)
+
+
+def _training(run: Run, sft: Plot, dpo: Plot) -> str:
+    parts = [_figure(sft), _figure(dpo)]
+    rows = []
+    for it in run.iterations:
+        if it.sft_log is None and it.dpo_log is None:
+            continue
+        rows.append([it.name, _last(it.sft_log, "loss"), _steps(it.sft_log),
+                     _last(it.dpo_log, "loss"), _last(it.dpo_log, "rewards/margins"),
+                     _last(it.dpo_log, "rewards/accuracies"), _steps(it.dpo_log)])
+    if rows:
+        parts.append("<h3>Last logged values</h3>")
+        parts.append(table(["iteration", "SFT loss", "SFT steps", "DPO loss", "DPO margin",
+                            "DPO accuracy", "DPO steps"], rows))
+    prefs = [it for it in run.iterations if it.preference]
+    if prefs:
+        parts.append("<h3>Held-out preference accuracy (before / after DPO)</h3>")
+        parts.append(table(
+            ["iteration", "DPO train rows", "held-out rows", "accuracy before",
+             "accuracy after", "margin before", "margin after"],
+            [[it.name, *(_opt((it.preference or {}).get(k)) for k in ("train_rows", "rows")),
+              *(_g(it.preference, w, k) for k in ("accuracy", "margin")
+                for w in ("before", "after"))] for it in prefs]))
+    else:
+        parts.append(note("No preference.json yet: held-out preference accuracy not shown."))
+    return _section("training", *parts)
+
+
+def _cost(run: Run, plot: Plot) -> str:
+    parts = [_figure(plot)]
+    rows = []
+    for it in run.iterations:
+        if not it.summary:
+            continue
+        n = len(it.summary)
+
+        def mean(key: str, s: list[dict[str, Any]] = it.summary) -> str:
+            values = [float(t[key]) for t in s if isinstance(t.get(key), int | float)]
+            return f"{sum(values) / len(values):.1f}" if values else "-"
+
+        total = sum(float(t.get("seconds", 0) or 0) for t in it.summary)
+        rows.append([it.name, n, mean("seconds"), f"{total / 3600:.2f}", mean("env_steps"),
+                     mean("policy_calls"), mean("nodes"),
+                     sum(bool(t.get("resumed")) for t in it.summary)])
+    if rows:
+        parts.append(table(["iteration", "tasks", "s / task", "total hours", "env steps / task",
+                            "policy calls / task", "nodes / task", "resumed"], rows))
+    return _section("cost", *parts)
+
+
+def _trees(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return _section("trees", note("No saved trees yet (iter_<i>/search/trees/*.json)."))
+    body = [[
+        esc(r["iteration"]), f"<a href=\"{esc(r['href'])}\">{esc(r['task'])}</a>",
+        esc(r["type"]), yn(r["won"]), str(r["moves"]), str(r["nodes"]), str(r["max_depth"]),
+        str(r["won_nodes"]), "-" if r["seconds"] is None else f"{r['seconds']:.1f}",
+    ] for r in rows]
+    return _section("trees", table(["iteration", "task", "type", "won", "moves", "nodes",
+                                    "depth", "won nodes", "seconds"], body, raw=True))
+
+
+def _config(run: Run) -> str:
+    if run.config_text is None:
+        return _section("config", note("No config.yaml in this run folder."))
+    return _section("config", "<details class=\"cfg\"><summary>config.yaml</summary>"
+                    f"<pre>{esc(run.config_text)}</pre></details>")
+
+
+# --- small formatters -------------------------------------------------------------------------
+
+
+def _opt(value: Any) -> str:
+    return "-" if value is None else str(value)
+
+
+def _last(log: list[dict[str, Any]] | None, key: str) -> str:
+    values = [e[key] for e in log or [] if isinstance(e, dict)
+              and isinstance(e.get(key), int | float)]
+    return f"{values[-1]:.3f}" if values else "-"
+
+
+def _steps(log: list[dict[str, Any]] | None) -> str:
+    steps = [e["step"] for e in log or [] if isinstance(e, dict)
+             and isinstance(e.get("step"), int | float)]
+    return str(int(max(steps))) if steps else "-"
+
+
+def _g(pref: dict[str, Any] | None, when: str, key: str) -> str:
+    value = ((pref or {}).get(when) or {}).get(key)
+    return f"{value:.3f}" if isinstance(value, int | float) else "-"

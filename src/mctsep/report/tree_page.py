@@ -1,0 +1,237 @@
+"""One HTML page per saved search tree: the played episode, then the tree as nested <details>.
+
+Works from the JSON that ``Tree.to_json`` writes (not from ``Tree``), so it reads trees of any
+age without the environment. Trees reach a few thousand nodes, so the page stays light: nodes
+below depth 2 start collapsed (a browser does not lay out closed <details>), rollouts print
+their actions and reward but not their observations, and candidate lists are printed only for
+the move roots, where they explain the choice that was made.
+
+Highlighting: the move roots (``tree["moves"]``, the path the episode actually took) are yellow,
+won nodes green, terminal failures red; nodes with a win somewhere below them carry a small
+marker so a collapsed branch that holds a success is visible.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mctsep.report.html import esc, page
+
+OPEN_DEPTH = 2  # nodes shallower than this start open
+OBS_CHARS = 1500  # longer observations are cut (ALFWorld's first observation is the longest)
+
+
+def tree_facts(data: dict[str, Any]) -> dict[str, Any]:
+    """The numbers the report's tree index shows for one tree."""
+    nodes = data.get("nodes", [])
+    moves = [m for m in data.get("moves", [0]) if 0 <= m < len(nodes)]
+    stats = data.get("stats", {})
+    return {
+        "nodes": len(nodes),
+        "moves": max(0, len(moves) - 1),
+        "won": bool(stats.get("won")) or any(nodes[m].get("won") for m in moves),
+        "won_nodes": sum(1 for n in nodes if n.get("won")),
+        "max_depth": max((n.get("depth", 0) for n in nodes), default=0),
+        "seconds": stats.get("seconds"),
+        "env_steps": stats.get("env_steps"),
+        "policy_calls": stats.get("policy_calls"),
+    }
+
+
+def render_tree_page(
+    data: dict[str, Any], title: str, back: str = "../report.html", all_candidates: bool = False
+) -> str:
+    """The page for one tree. ``back`` links to the report; ``all_candidates`` prints the
+    admissible actions of every node, not just of the move roots (heavier pages)."""
+    nodes: list[dict[str, Any]] = data.get("nodes", [])
+    moves = [m for m in data.get("moves", [0]) if 0 <= m < len(nodes)]
+    task = data.get("task", {})
+    facts = tree_facts(data)
+    won_below = _wins_below(nodes)
+    parts = [
+        f"<p class=\"sub\"><a href=\"{esc(back)}\">&larr; report</a></p>",
+        f"<h1>Search tree: {esc(title)}</h1>",
+        "<dl class=\"kv\">",
+        _kv("task", task.get("id", "?")),
+        _kv("type", task.get("task_type", "?")),
+        _kv("goal", data.get("goal", "")),
+        _kv("episode", ("<span class=\"yes\">won</span>" if facts["won"]
+                        else "<span class=\"no\">not won</span>")
+            + f" after {facts['moves']} moves", raw=True),
+        _kv("tree", f"{facts['nodes']} nodes, depth {facts['max_depth']}, "
+                    f"{facts['won_nodes']} won nodes"),
+        _kv("cost", ", ".join(f"{k.replace('_', ' ')} {_num(facts[k])}"
+                              for k in ("seconds", "env_steps", "policy_calls")
+                              if facts[k] is not None) or "-"),
+        "</dl>",
+        "<h2>Played episode</h2>",
+        _episode(nodes, moves),
+        "<h2>Tree</h2>",
+        "<div class=\"toolbar\">"
+        "<button data-do=\"path\">open played path</button>"
+        "<button data-do=\"won\">open won nodes</button>"
+        "<button data-do=\"collapse\">collapse to depth 2</button>"
+        "<button data-do=\"all\">open everything</button>"
+        "<span class=\"legend\">"
+        "<span><i class=\"sw\" style=\"background:var(--move-bg)\"></i>played move</span>"
+        "<span><i class=\"sw\" style=\"background:var(--good-bg)\"></i>won</span>"
+        "<span><span class=\"tag won\">win below</span></span>"
+        "<span><span class=\"tag lost\">lost</span> terminal, not won</span>"
+        "</span></div>",
+        "<p class=\"sub\">N visits, Q mean return of the edge, P prior, critic the self-critic's "
+        "score (when asked).</p>",
+    ]
+    if nodes:
+        parts.append(_subtree(nodes, 0, set(moves), won_below, all_candidates))
+    else:
+        parts.append("<p class=\"note\">This tree has no nodes.</p>")
+    return page(f"tree {title}", "\n".join(parts))
+
+
+def _kv(key: str, value: object, raw: bool = False) -> str:
+    return f"<dt>{esc(key)}</dt><dd>{value if raw else esc(value)}</dd>"
+
+
+def _num(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.1f}" if not value.is_integer() else str(int(value))
+    return str(value)
+
+
+def _wins_below(nodes: list[dict[str, Any]]) -> set[int]:
+    """Indices with a won node strictly below them."""
+    out: set[int] = set()
+    for node in nodes:
+        if not node.get("won"):
+            continue
+        parent = node.get("parent")
+        while parent is not None and parent not in out and 0 <= parent < len(nodes):
+            out.add(parent)
+            parent = nodes[parent].get("parent")
+    return out
+
+
+def _episode(nodes: list[dict[str, Any]], moves: list[int]) -> str:
+    if len(moves) <= 1:
+        first = nodes[0].get("observation") if nodes else None
+        return ("<p class=\"note\">No move was played.</p>"
+                + (f"<div class=\"body\"><div class=\"obs\">{esc(_cut(first))}</div></div>"
+                   if first else ""))
+    items = []
+    root_obs = nodes[moves[0]].get("observation") or ""
+    items.append(f"<p class=\"sub\"><a href=\"#n{moves[0]}\">start</a>: {esc(_cut(root_obs, 300))}"
+                 "</p><ol class=\"moves\">")
+    for m in moves[1:]:
+        n = nodes[m]
+        flag = (" <span class=\"tag won\">won</span>" if n.get("won")
+                else " <span class=\"tag lost\">lost</span>" if n.get("terminal") else "")
+        items.append(
+            f"<li><a href=\"#n{m}\"><span class=\"act\">{esc(n.get('action'))}</span></a>"
+            f"<span class=\"m\">N {n.get('visits', 0)} &middot; Q {_f(n.get('q'))}</span>{flag}"
+            f"<br><span class=\"obs\">{esc(_cut(n.get('observation') or '', 300))}</span></li>"
+        )
+    items.append("</ol>")
+    return "".join(items)
+
+
+def _subtree(
+    nodes: list[dict[str, Any]], index: int, moves: set[int], won_below: set[int],
+    all_candidates: bool,
+) -> str:
+    """Nested <details> for ``index`` and everything below it (iterative: no recursion limit)."""
+    out: list[str] = []
+    stack: list[tuple[int, bool]] = [(index, False)]  # (node, closing?)
+    while stack:
+        i, closing = stack.pop()
+        if closing:
+            out.append("</div></details>")
+            continue
+        node = nodes[i]
+        out.append(_open_node(i, node, i in moves, i in won_below, all_candidates))
+        stack.append((i, True))
+        children = [c for c in node.get("children", []) if 0 <= c < len(nodes)]
+        stack.extend((c, False) for c in reversed(children))
+    return "".join(out)
+
+
+def _open_node(
+    i: int, node: dict[str, Any], on_path: bool, win_below: bool, all_candidates: bool
+) -> str:
+    depth = int(node.get("depth", 0))
+    visited = node.get("observation") is not None
+    won, terminal = bool(node.get("won")), bool(node.get("terminal"))
+    classes = ["node"]
+    if i == 0:
+        classes.append("root")
+    if on_path:
+        classes.append("move")
+    if won:
+        classes.append("won")
+    elif terminal:
+        classes.append("lost")
+    if not visited:
+        classes.append("unvisited")
+    label = "(start)" if node.get("action") is None else node["action"]
+    metrics = [f"N {node.get('visits', 0)}", f"Q {_f(node.get('q'))}",
+               f"P {_f(node.get('prior'))}"]
+    if node.get("critic") is not None:
+        metrics.append(f"critic {_f(node.get('critic'))}")
+    if node.get("progress"):
+        metrics.append(f"progress {_f(node.get('progress'))}")
+    rollouts = node.get("rollouts") or []
+    tags = []
+    if on_path:
+        tags.append("<span class=\"tag move\">played</span>")
+    if won:
+        tags.append("<span class=\"tag won\">won</span>")
+    elif terminal:
+        tags.append("<span class=\"tag lost\">lost</span>")
+    if win_below:
+        tags.append("<span class=\"tag won\">win below</span>")
+    if not visited:
+        tags.append("<span class=\"tag muted\">unvisited</span>")
+    if rollouts:
+        tags.append(f"<span class=\"tag muted\">{len(rollouts)} rollout"
+                    f"{'s' if len(rollouts) != 1 else ''}</span>")
+    summary = (f"<summary><span class=\"idx\">#{i}</span><span class=\"act\">{esc(label)}</span>"
+               + "".join(f"<span class=\"m\">{esc(m)}</span>" for m in metrics)
+               + "".join(tags) + "</summary>")
+    body = ["<div class=\"body\">"]
+    if visited:
+        body.append(f"<div class=\"obs\">{esc(_cut(node['observation']))}</div>")
+    if rollouts:
+        body.append(_rollouts(rollouts))
+    candidates = node.get("candidates") or []
+    if candidates and (on_path or all_candidates):
+        body.append(f"<details><summary>{len(candidates)} admissible actions</summary><ul>"
+                    + "".join(f"<li>{esc(c)}</li>" for c in candidates) + "</ul></details>")
+    elif candidates:
+        body.append(f"<div class=\"m\" style=\"margin:0\">{len(candidates)} admissible actions"
+                    "</div>")
+    opened = " open" if depth < OPEN_DEPTH else ""
+    return (f"<details class=\"{' '.join(classes)}\" id=\"n{i}\" data-depth=\"{depth}\"{opened}>"
+            + summary + "".join(body) + "</div><div class=\"kids\">")
+
+
+def _rollouts(rollouts: list[dict[str, Any]]) -> str:
+    items = []
+    for r in rollouts:
+        status = "won" if r.get("won") else "done" if r.get("done") else "horizon"
+        actions = " &rarr; ".join(esc(a) for a in r.get("actions", [])) or "(no action)"
+        obs = r.get("observations") or []
+        last = f"<br><span class=\"m\" style=\"margin:0\">{esc(_cut(obs[-1], 160))}</span>" \
+            if obs else ""
+        items.append(f"<li><span class=\"r\">r={_f(r.get('reward'))}</span>"
+                     f"<span class=\"tag {'won' if r.get('won') else 'muted'}\">{status}</span> "
+                     f"{actions}{last}</li>")
+    return (f"<details class=\"ro\"><summary>rollouts ({len(rollouts)})</summary><ol>"
+            + "".join(items) + "</ol></details>")
+
+
+def _f(value: Any) -> str:
+    return f"{value:.2f}" if isinstance(value, int | float) else "-"
+
+
+def _cut(text: str | None, limit: int = OBS_CHARS) -> str:
+    text = text or ""
+    return text if len(text) <= limit else text[: limit - 1] + "\u2026"

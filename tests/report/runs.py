@@ -1,0 +1,122 @@
+"""Synthetic run folders for the report tests, written with the project's own writers.
+
+Eval reports come from ``mctsep.eval.summarise`` on made-up episodes, trees from a real MCTS on
+the fake world (tests/search/fakes.py) saved with ``Tree.save``, summary rows from
+``mctsep.collect.summarise``, so the report is tested against the formats the pipeline writes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from mctsep.collect import summarise as task_yield
+from mctsep.config import search_preset
+from mctsep.envs.alfworld import PAPER_TASK_TYPES
+from mctsep.eval import Episode, summarise
+from mctsep.layout import RunLayout
+from mctsep.search.mcts import MCTS
+from mctsep.search.tree import Tree
+from tests.search.fakes import TASK, FakeEnv, FakePolicy
+
+TASKS_PER_TYPE = 3  # 18 tasks per evaluation
+# Wins per stage out of 18; the overall success rates are 2/18, 9/18, 15/18 -> 0.11, 0.50, 0.83.
+WINS = {"base": 2, "iter_0": 9, "iter_1": 15}
+GOOD = {"go a": 3.0, "take key": 3.0, "open door": 3.0}
+MISLEADING = {"go b": 2.0, "go a": 1.5, "take key": 3.0, "open door": 3.0}
+
+
+def episodes(wins: int) -> list[Episode]:
+    out = []
+    k = 0
+    for t, task_type in enumerate(PAPER_TASK_TYPES):
+        for j in range(TASKS_PER_TYPE):
+            won = k < wins
+            steps = 8 + (3 * t + j) % 7 if won else 50
+            out.append(Episode(f"{task_type}-{j}", task_type, won, steps, 1.0 if won else 0.5))
+            k += 1
+    return out
+
+
+def eval_report(stage: str) -> dict[str, Any]:
+    return summarise(episodes(WINS[stage]), {"model": "SmolLM2-135M-Instruct", "stage": stage,
+                                             "split": "valid_seen"})
+
+
+def sft_log(steps: int = 60, start: float = 2.4) -> list[dict[str, Any]]:
+    log: list[dict[str, Any]] = [
+        {"loss": start * math.exp(-s / 25) + 0.3, "grad_norm": 1.2, "learning_rate": 2e-4,
+         "epoch": s / steps, "step": s}
+        for s in range(5, steps + 1, 5)
+    ]
+    log.append({"train_runtime": 12.5, "train_loss": 0.9, "epoch": 1.0, "step": steps})
+    return log
+
+
+def dpo_log(steps: int = 40, accuracies: bool = True) -> list[dict[str, Any]]:
+    log: list[dict[str, Any]] = []
+    for s in range(2, steps + 1, 2):
+        entry = {"loss": 0.69 * math.exp(-s / 30), "rewards/margins": 0.05 * s,
+                 "rewards/chosen": 0.02 * s, "rewards/rejected": -0.03 * s,
+                 "learning_rate": 5e-6, "epoch": s / steps, "step": s}
+        if accuracies:
+            entry["rewards/accuracies"] = min(1.0, 0.5 + s / 60)
+        log.append(entry)
+    log.append({"train_runtime": 8.0, "train_loss": 0.4, "epoch": 1.0, "step": steps})
+    return log
+
+
+def search_tree(weights: dict[str, float]) -> Tree:
+    return MCTS(FakeEnv(), FakePolicy(weights), search_preset("tiny", max_steps=8)).search(TASK)
+
+
+def write_search(folder: Path, weights: dict[str, float], extra_tasks: int = 5) -> Tree:
+    """trees/, summary.json and the JSONL files of one `mctsep search` folder."""
+    tree = search_tree(weights)
+    tree.save(folder / "trees" / f"{TASK.slug}.json")
+    rows = [asdict(task_yield(tree, 0.0, False))]
+    for k in range(extra_tasks):  # more tasks, so the box plots have a spread
+        rows.append({"task": f"made/up/{k}", "task_type": PAPER_TASK_TYPES[k % 6],
+                     "won": k % 2 == 0, "success_found": k % 3 != 2, "trajectories": k % 3,
+                     "pairs": 2 * k + 1, "env_steps": 40 + 13 * k, "policy_calls": 90 + 21 * k,
+                     "seconds": 3.5 + 1.7 * k, "nodes": 30 + 4 * k, "resumed": k == 4})
+    (folder / "summary.json").write_text(json.dumps(rows, indent=1))
+    b = sum(r["trajectories"] for r in rows)
+    p = sum(r["pairs"] for r in rows)
+    (folder / "trajectories.jsonl").write_text('{"task": {}}\n' * b)
+    (folder / "sft.jsonl").write_text('{"messages": []}\n' * (3 * b))
+    (folder / "dpo.jsonl").write_text('{"prompt": []}\n' * p)
+    return tree
+
+
+def full_run(root: Path) -> Path:
+    """A run that finished iteration 1 and stopped inside iteration 2 (search and SFT only)."""
+    layout = RunLayout(root)
+    root.mkdir(parents=True, exist_ok=True)
+    layout.config.write_text("env: alfworld\nsearch:\n  preset: tiny\ntrain:\n  iterations: 3\n")
+    _json(layout.eval_base / "eval.json", eval_report("base"))
+    it0 = layout.iteration(0)
+    (it0 / "expert_sft.jsonl").parent.mkdir(parents=True)
+    (it0 / "expert_sft.jsonl").write_text('{"messages": []}\n' * 42)
+    _json(it0 / "sft_log.json", sft_log())
+    _json(layout.eval(0) / "eval.json", eval_report("iter_0"))
+    it1 = layout.iteration(1)
+    write_search(layout.search(1), GOOD)
+    _json(it1 / "sft_log.json", sft_log(30, 1.2))
+    _json(it1 / "dpo_log.json", dpo_log())
+    _json(it1 / "preference.json", {"before": {"accuracy": 0.55, "margin": 0.01},
+                                    "after": {"accuracy": 0.875, "margin": 0.42}, "rows": 16})
+    _json(layout.eval(1) / "eval.json", eval_report("iter_1"))
+    it2 = layout.iteration(2)
+    write_search(layout.search(2), MISLEADING, extra_tasks=3)
+    _json(it2 / "sft_log.json", sft_log(20, 0.8))
+    _json(it2 / "dpo_log.json", dpo_log(10, accuracies=False))  # a log without accuracies
+    return root
+
+
+def _json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1))

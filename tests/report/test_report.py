@@ -1,0 +1,152 @@
+"""The report of a synthetic run: sections, numbers, plots, partial runs, errors, the CLI."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from mctsep.cli.report_cmd import report
+from mctsep.config import ConfigError
+from mctsep.eval import PAPER_ROWS
+from mctsep.report import build_report
+from mctsep.report.html import markdown_to_html
+from tests.report.runs import eval_report, full_run
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def html_of(run: Path) -> str:
+    return (run / "report.html").read_text()
+
+
+def test_report_has_every_section_and_the_run_name(built_run: Path) -> None:
+    html = html_of(built_run)
+    assert "<title>mctsep report: run</title>" in html
+    for section in ("status", "evaluation", "data", "training", "cost", "trees", "config"):
+        assert f"<section id=\"{section}\">" in html
+    assert "iterations: 3" in html  # config.yaml, verbatim
+
+
+def test_evaluation_tables_carry_every_stage_and_the_paper_rows(built_run: Path) -> None:
+    html = html_of(built_run)
+    for stage in ("base", "iter_0 (expert SFT)", "iter_1"):
+        assert f"<h3>{stage}</h3>" in html
+    # Overall success rates of the three stages (2/18, 9/18, 15/18) and their Wilson intervals.
+    for rate in ("0.11", "0.50", "0.83"):
+        assert f"<td>{rate}</td>" in html
+    ci = eval_report("iter_1")["overall"]["success_ci95"]
+    assert f"{ci[0]:.2f}-{ci[1]:.2f}" in html
+    for paper in PAPER_ROWS:
+        assert paper["method"] in html
+    # Our rows are marked, the paper's are not.
+    assert html.count("<tr class=\"ours\">") == 6  # 3 stages x (success, steps)
+    assert "iter_2" not in html.split("<h3>Comparison")[1].split("</table>")[0]  # no eval yet
+
+
+def test_search_training_and_cost_numbers(built_run: Path) -> None:
+    html = html_of(built_run)
+    summary = json.loads((built_run / "iter_1/search/summary.json").read_text())
+    b, p = sum(t["trajectories"] for t in summary), sum(t["pairs"] for t in summary)
+    data = html.split("<section id=\"data\">")[1].split("</section>")[0]
+    row = data.split(">iter_1</td>")[1].split("</tr>")[0]
+    assert f"<td>{b}</td>" in row and f"<td>{p}</td>" in row
+    assert "<td>0.875</td>" in html and "<td>0.550</td>" in html  # preference after / before
+    assert "<td>0.182</td>" in html  # last DPO loss of iter_1: 0.69 * exp(-40 / 30)
+    secs = sum(t["seconds"] for t in summary) / len(summary)
+    assert f"<td>{secs:.1f}</td>" in html
+
+
+def test_plots_are_pngs_referenced_relatively(built_run: Path) -> None:
+    html = html_of(built_run)
+    for key in ("eval", "yield", "sft", "dpo", "cost"):
+        png = built_run / "plots" / f"{key}.png"
+        assert png.read_bytes()[:8] == PNG
+        assert f"src=\"plots/{key}.png\"" in html
+        assert png.stat().st_mode & 0o044  # readable by others: a report is shared
+
+
+def test_report_is_offline(built_run: Path) -> None:
+    pages = [built_run / "report.html", *sorted((built_run / "trees").glob("*.html"))]
+    for path in pages:
+        text = path.read_text()
+        assert not re.search(r"(src|href)=\"(https?:)?//", text), path
+        assert "@import" not in text and "url(http" not in text
+
+
+def test_tree_index_links_every_tree_page(built_run: Path) -> None:
+    html = html_of(built_run)
+    for it in ("iter_1", "iter_2"):
+        name = f"{it}__fake__door.html"
+        assert (built_run / "trees" / name).is_file()
+        assert f"href=\"trees/{name}\"" in html
+
+
+def test_a_partial_run_renders_with_notes(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    (run / "iter_0").mkdir(parents=True)
+    (run / "config.yaml").write_text("env: alfworld\n")
+    html = html_of(build_report(run).parent)
+    for skipped in ("success and steps plot skipped", "|B| / |P| plot skipped",
+                    "SFT loss plot skipped", "DPO plot skipped", "search cost plot skipped",
+                    "No saved trees yet"):
+        assert skipped in html
+    assert not (run / "plots").exists() or not list((run / "plots").glob("*.png"))
+
+
+def test_an_eval_only_run_draws_the_eval_plot_only(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    (run / "eval_base").mkdir(parents=True)
+    (run / "eval_base" / "eval.json").write_text(json.dumps(eval_report("base")))
+    html = html_of(build_report(run).parent)
+    assert (run / "plots" / "eval.png").is_file()
+    assert not (run / "plots" / "dpo.png").exists()
+    assert "No config.yaml" in html and "<td>0.11</td>" in html
+
+
+def test_a_damaged_file_is_named_and_the_rest_still_renders(tmp_path: Path) -> None:
+    run = full_run(tmp_path / "run")
+    (run / "iter_1" / "eval" / "eval.json").write_text("{\"overall\": ")  # cut short
+    (run / "iter_1" / "dpo_log.json").write_text("{\"not\": \"a list\"}")
+    (run / "eval_base" / "eval.json").write_text("{\"overall\": {}}")
+    html = html_of(build_report(run).parent)
+    assert "eval_base/eval.json has no &#x27;overall&#x27; / &#x27;by_type&#x27;" in html
+    assert "could not read iter_1/eval/eval.json" in html
+    assert "iter_1/dpo_log.json is a JSON dict" in html
+    assert "<td>0.50</td>" in html  # iter_0 still reported
+
+
+@pytest.mark.parametrize("make", ["missing", "empty", "file"])
+def test_not_a_run_folder_is_a_one_line_config_error(tmp_path: Path, make: str) -> None:
+    path = tmp_path / "x"
+    if make == "empty":
+        path.mkdir()
+    elif make == "file":
+        path.write_text("hi")
+    with pytest.raises(ConfigError) as info:
+        build_report(path)
+    message = str(info.value)
+    assert str(path) in message and "\n" not in message and "--out" in message
+
+
+def test_cli_writes_the_report(tmp_path: Path) -> None:
+    app = typer.Typer()
+    app.command()(report)
+    run = full_run(tmp_path / "run")
+    result = CliRunner().invoke(app, [str(run)])
+    assert result.exit_code == 0, result.output
+    assert "report.html" in result.output and (run / "report.html").is_file()
+    bad = CliRunner().invoke(app, [str(tmp_path / "nope")])
+    assert isinstance(bad.exception, ConfigError)
+
+
+def test_markdown_to_html_escapes_and_keeps_dash_rows() -> None:
+    md = "**T** <x>\n\n| a | b |\n|---|---|\n| - | - |\n| <b> | 1 |\n"
+    out = markdown_to_html(md)
+    assert "<strong>T</strong> &lt;x&gt;" in out
+    assert out.count("<tr>") == 3  # header + the all-dash row + one more
+    assert "&lt;b&gt;" in out

@@ -1,0 +1,26 @@
+"""Expert trajectories come from replaying walkthroughs on the environment."""
+
+from __future__ import annotations
+
+from mctsep.config import PolicyConfig
+from mctsep.train.datasets import sft_rows
+from mctsep.train.expert import expert_trajectories
+from tests.search.fakes import TASK, FakeEnv
+
+
+def test_expert_trajectories_carry_real_observations_and_candidates() -> None:
+    (traj,) = expert_trajectories(FakeEnv(), [TASK])
+    assert traj.actions == ("go a", "take key", "open door")
+    assert traj.state.history[0] == ("go a", "You are in hall.")
+    assert traj.candidates[0] == ("go a", "go b", "look")
+    rows = sft_rows([traj], PolicyConfig())
+    assert [r["completion"][0]["content"] for r in rows] == list(traj.actions)
+    assert "go b" in rows[0]["prompt"][-1]["content"]  # the candidate list of that state
+
+
+def test_a_plan_that_does_not_win_is_skipped() -> None:
+    class Broken(FakeEnv):
+        def expert(self):
+            return ["go b"]
+
+    assert expert_trajectories(Broken(), [TASK]) == []
