@@ -34,9 +34,10 @@ class PolicyConfig(Section):
     history_window: int | None = None
     # The paper's prompt lists the admissible actions in each turn.
     list_candidates: bool = True
-    # Prefix-cache bound: at most this many cached prompt prefixes, and (if set) this many MB.
+    # Prefix-cache bound: at most this many cached prompt prefixes and (None: no limit) this many
+    # MB of K/V tensors (SmolLM2-135M fp32: ~46 KB per cached token; Llama-3.1-8B bf16: 128 KB).
     cache_entries: int = Field(64, ge=1)
-    cache_mb: float | None = Field(None, gt=0)
+    cache_mb: float | None = Field(2048, gt=0)
     # How candidates are scored on top of the shared prompt cache, in one forward: "packed" puts
     # them in one row with a tree-attention mask; "batched" repeats the cache along the batch.
     scoring: Literal["packed", "batched"] = "packed"
@@ -90,6 +91,105 @@ def search_preset(name: str, **overrides: Any) -> SearchConfig:
     return SearchConfig(**{**SEARCH_PRESETS[name], **overrides})
 
 
+class TrainConfig(Section):
+    """SFT and DPO with LoRA (paper, appendix "Hyperparameters Details", single-modal setting).
+
+    The paper gives: LoRA rank 16, sequence length 2048, per-device batch 1 x 8 gradient
+    accumulation steps, learning rate 5e-5 with a cosine schedule, 2 epochs, sigmoid preference
+    loss with beta 0.5. Everything else is ours (marked). ``TRAIN_PRESETS["cpu"]`` scales this
+    down so a 135M model visibly learns on a laptop CPU in minutes.
+
+    ``reference`` is pi_ref of the DPO stage:
+
+    - ``"base"`` (default): the base model, i.e. the policy's own network with its LoRA adapter
+      disabled; DPO keeps training the adapter it is given (the SFT adapter). This is what the
+      published MCTS-EP code does (one PEFT model, TRL's adapter-disabled reference), so it is
+      the default for a reproduction. It also keeps every iteration anchored to the same model
+      and costs nothing extra. Its catch: the SFT stage's own shift is already in the log-ratios,
+      so pairs that SFT separated start with a positive margin and a smaller gradient.
+    - ``"start"``: textbook DPO, pi_ref = the policy at the start of the DPO stage (pi_SFT). The
+      incoming adapter is merged into the base, a fresh adapter is trained on top, and the two
+      are concatenated into one adapter on the base (exact; its rank grows by ``lora_rank``
+      per DPO stage).
+    - ``"start_copy"``: the same reference, as TRL 1.16 does it natively for a PEFT model: the
+      incoming adapter keeps training against a frozen copy of itself (rank stays constant).
+    """
+
+    # LoRA on every linear layer but the LM head (PEFT's "all-linear").
+    lora_rank: int = Field(16, ge=1)  # paper
+    lora_alpha: float = Field(32, gt=0)  # ours (2 x rank, the usual choice)
+    lora_dropout: float = Field(0.05, ge=0, lt=1)  # ours
+    learning_rate: float = Field(5e-5, gt=0)  # paper, both stages (single-modal)
+    # None = learning_rate; the paper lowers it only for multi-modal DPO (5e-6).
+    dpo_learning_rate: float | None = Field(None, gt=0)
+    lr_scheduler: Literal["cosine", "linear", "constant", "constant_with_warmup"] = "cosine"
+    warmup_ratio: float = Field(0.0, ge=0, lt=1)  # ours
+    epochs: float = Field(2.0, gt=0)  # paper
+    # Caps the optimizer steps of a stage (None: epochs decide); for bounded CPU runs.
+    max_steps: int | None = Field(None, ge=1)
+    batch_size: int = Field(1, ge=1)  # per device (paper)
+    grad_accum: int = Field(8, ge=1)  # paper
+    max_length: int = Field(2048, ge=16)  # tokens of prompt + completion (paper)
+    # A row longer than max_length: "trim_history" drops the oldest (action, observation) pairs
+    # from its prompt, as PolicyConfig.history_window does at inference, until it fits (a
+    # {"messages"} row, or one that does not fit even without history, is dropped); "drop"
+    # drops it; "error" stops. Either way the count is logged and returned. TRL's own truncation
+    # keeps the start, which would cut off the action that the row exists to train.
+    long_rows: Literal["trim_history", "drop", "error"] = "trim_history"
+    beta: float = Field(0.5, gt=0)  # paper
+    loss_type: Literal["sigmoid", "ipo", "hinge", "robust"] = "sigmoid"  # paper: sigmoid
+    reference: Literal["base", "start", "start_copy"] = "base"
+    # Recompute activations in backward: needed for 8B models at 2048 tokens; on CPU with a
+    # small model it only costs time.
+    gradient_checkpointing: bool = True
+    logging_steps: int = Field(1, ge=1)
+    seed: int = 0
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    # "auto": float32 on CPU; bfloat16 weights + bf16 autocast on a GPU that supports it.
+    dtype: Literal["auto", "float32", "bfloat16"] = "auto"
+    # CPU threads for training (None: leave torch.get_num_threads() as it is).
+    threads: int | None = Field(None, ge=1)
+
+
+TRAIN_PRESETS: dict[str, dict[str, Any]] = {
+    # The paper's single-modal setting (TrainConfig's defaults).
+    "paper": {},
+    # SmolLM2-135M on a small CPU: forward + backward of a 400-token row takes ~5-8 s on 2
+    # busy cores, so a stage of 20 steps x 2 rows takes ~5 minutes. Shorter prompts, a bounded
+    # number of steps and a LoRA-sized learning rate (on one fixed batch the SFT loss halves in
+    # 3 steps), so the model visibly learns within those steps.
+    "cpu": {
+        "learning_rate": 3e-4,
+        "dpo_learning_rate": 1e-4,
+        "epochs": 1.0,
+        "max_steps": 20,
+        "grad_accum": 2,
+        "max_length": 1024,
+        # constant, no warmup: in 20 steps a warmup step is a wasted step (lr 0)
+        "lr_scheduler": "constant",
+        "gradient_checkpointing": False,
+    },
+    # Seconds, for smoke runs and tests: learns a handful of rows, nothing more.
+    "tiny": {
+        "learning_rate": 1e-3,
+        "epochs": 1.0,
+        "max_steps": 4,
+        "grad_accum": 1,
+        "max_length": 512,
+        "lr_scheduler": "constant",
+        "gradient_checkpointing": False,
+    },
+}
+
+
+def train_preset(name: str, **overrides: Any) -> TrainConfig:
+    if name not in TRAIN_PRESETS:
+        raise ConfigError(
+            f"unknown train preset '{name}': choose one of {', '.join(TRAIN_PRESETS)}"
+        )
+    return TrainConfig(**{**TRAIN_PRESETS[name], **overrides})
+
+
 class ConfigError(Exception):
     """A config file that does not parse or does not validate; the message names the key."""
 
@@ -107,3 +207,30 @@ def load_yaml(path: Path, model: type[Section]) -> Any:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
         raise ConfigError(f"{path}: bad config key '{where}': {first['msg']}") from exc
+
+
+class LoopConfig(Section):
+    """Algorithm 1's outer loop and the data each stage draws (not given by the paper: ours)."""
+
+    iterations: int = Field(1, ge=0)  # T
+    expert_split: str = "train"
+    expert_tasks: int | None = Field(60, ge=1)  # walkthroughs for phase 1 (None: the split)
+    search_split: str = "train"
+    search_tasks: int = Field(10, ge=1)  # tasks searched per iteration (a fresh sample each)
+    eval_split: str = "valid_seen"
+    eval_limit: int | None = Field(None, ge=1)  # N tasks of eval_split (None: all)
+    # "first": the split's first N in its fixed order; "stratified": N spread over task types.
+    eval_sample: Literal["first", "stratified"] = "first"
+    eval_base: bool = True  # also evaluate the untrained model
+    heldout_fraction: float = Field(0.2, ge=0, lt=1)  # tasks of P kept out of DPO, for accuracy
+    seed: int = 0
+
+
+class RunConfig(Section):
+    """Everything ``mctsep run`` needs; saved as <run>/config.yaml and reloaded by --resume."""
+
+    env: EnvConfig = Field(default_factory=EnvConfig)
+    policy: PolicyConfig = Field(default_factory=PolicyConfig)
+    search: SearchConfig = Field(default_factory=SearchConfig)
+    train: TrainConfig = Field(default_factory=TrainConfig)
+    loop: LoopConfig = Field(default_factory=LoopConfig)

@@ -8,7 +8,7 @@ import click
 import typer
 from rich.console import Console
 
-from mctsep.cli import data_cmd, demo_cmd, envs_cmd, eval_cmd, report_cmd, search_cmd
+from mctsep.cli import data_cmd, envs_cmd, eval_cmd, report_cmd, run_cmd, search_cmd
 from mctsep.cli.errors import user_errors
 
 app = typer.Typer(
@@ -20,7 +20,8 @@ app = typer.Typer(
 )
 app.add_typer(envs_cmd.app, name="envs")
 app.add_typer(data_cmd.app, name="data")
-app.command("demo")(demo_cmd.demo)
+app.command("demo")(run_cmd.demo)
+app.command("run")(run_cmd.run)
 app.command("search")(search_cmd.search)
 app.command("verify")(search_cmd.verify)
 app.command("eval")(eval_cmd.evaluate)

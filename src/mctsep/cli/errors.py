@@ -10,6 +10,7 @@ def user_errors() -> tuple[type[Exception], ...]:
 
     found: list[type[Exception]] = [EnvError, ConfigError]
     from mctsep.policy.base import PolicyError
+    from mctsep.train.common import TrainError
 
-    found.append(PolicyError)
+    found += [PolicyError, TrainError]
     return tuple(found)

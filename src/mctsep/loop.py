@@ -1,0 +1,255 @@
+"""Algorithm 1 of the paper, as a resumable pipeline of stages over a run directory.
+
+    base eval -> phase 1: SFT on D_expert -> eval
+    for i in 1..T: MCTS with pi_{i-1} -> SFT on B -> DPO on P -> eval
+
+Each stage reads the files of earlier stages and writes its own (``layout.RunLayout``); a stage
+whose final file exists is skipped, and the long stages (search, evaluation) resume per task,
+so ``mctsep run --resume DIR`` continues a killed run without redoing finished work.
+"""
+
+from __future__ import annotations
+
+import gc
+import hashlib
+import random
+import shutil
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mctsep.atomic import atomic_open, write_json
+from mctsep.config import ConfigError, RunConfig
+from mctsep.envs.base import Env, Task
+from mctsep.envs.registry import make_env, task_source
+from mctsep.layout import RunLayout
+from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
+from mctsep.train.expert import expert_trajectories
+
+Say = Callable[[str], None]
+
+
+def save_config(cfg: RunConfig, layout: RunLayout) -> None:
+    with atomic_open(layout.config) as fh:
+        yaml.safe_dump(cfg.model_dump(mode="json"), fh, sort_keys=False)
+
+
+def load_config(root: Path) -> RunConfig:
+    from mctsep.config import load_yaml
+
+    path = RunLayout(root).config
+    if not path.exists():
+        raise ConfigError(f"{path} not found: --resume needs a folder made by `mctsep run`")
+    return load_yaml(path, RunConfig)
+
+
+class Pipeline:
+    """The stages of one run. ``say`` reports progress lines; long stages draw their own bars."""
+
+    def __init__(self, cfg: RunConfig, root: Path, say: Say = print, bars: Any = None) -> None:
+        self.cfg = cfg
+        self.layout = RunLayout(root)
+        self.say = say
+        self.bars = bars  # a rich Progress (or None) shared by the long stages
+        self.source = task_source(cfg.env.name, cfg.env.data_path)
+        self._env: Env | None = None
+        from mctsep.policy.loading import resolve_model_path
+
+        self.base_model = str(resolve_model_path(cfg.policy.model))
+
+    @property
+    def env(self) -> Env:
+        if self._env is None:
+            self._env = make_env(self.cfg.env.name, max_steps=self.cfg.env.max_steps)
+        return self._env
+
+    # -- the whole algorithm -----------------------------------------------------------------
+
+    def run(self) -> None:
+        save_config(self.cfg, self.layout)
+        loop = self.cfg.loop
+        if loop.eval_base:
+            self.evaluate(None, self.layout.eval_base, "base model")
+        self.expert_sft()
+        self.evaluate(self.layout.adapter(0), self.layout.eval(0), "after expert SFT")
+        for i in range(1, loop.iterations + 1):
+            self.search(i)
+            self.sft_on_b(i)
+            self.dpo_on_p(i)
+            self.evaluate(self.layout.adapter(i), self.layout.eval(i), f"after iteration {i}")
+
+    # -- stages ------------------------------------------------------------------------------
+
+    def expert_sft(self) -> None:
+        from mctsep.train.sft import train_sft
+
+        out = self.layout.adapter(0)
+        if out.exists():
+            return
+        loop = self.cfg.loop
+        rows_path = self.layout.iteration(0) / "expert_sft.jsonl"
+        if not rows_path.exists():
+            tasks = self._sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
+            self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
+            trajectories = expert_trajectories(self.env, tasks, self.cfg.search.exclude_actions)
+            write_jsonl(rows_path, sft_rows(trajectories, self.cfg.policy))
+        rows = read_jsonl(rows_path)
+        self.say(f"phase 1: SFT on {len(rows)} expert steps")
+        result = train_sft(self.base_model, rows, out, self.cfg.train, adapter=None)
+        write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
+
+    def search(self, i: int) -> None:
+        from mctsep.collect import collect
+
+        out = self.layout.search(i)
+        if (out / "summary.json").exists():
+            return
+        loop = self.cfg.loop
+        tasks = self._sample(self.source.tasks(loop.search_split), loop.search_tasks, f"s{i}")
+        self.say(f"iteration {i}: MCTS on {len(tasks)} {loop.search_split} tasks")
+        policy = self._policy(self.layout.adapter(i - 1))
+        job = self.bars.add_task(f"iter {i}: search", total=len(tasks)) if self.bars else None
+        yields = collect(
+            tasks, self.env, policy, self.cfg.search, self.cfg.policy, out,
+            on_task=(lambda _y: self.bars.advance(job)) if self.bars else None,
+        )
+        del policy
+        gc.collect()
+        b = sum(y.trajectories for y in yields)
+        p = sum(y.pairs for y in yields)
+        self.say(f"iteration {i}: |B| = {b}, |P| = {p}")
+
+    def sft_on_b(self, i: int) -> None:
+        from mctsep.train.sft import train_sft
+
+        out = self.layout.adapter_sft(i)
+        if out.exists():
+            return
+        rows = read_jsonl(self.layout.search(i) / "sft.jsonl")
+        if not rows:
+            self.say(f"iteration {i}: B is empty; the policy passes to DPO unchanged")
+            _copy_adapter(self.layout.adapter(i - 1), out)
+            return
+        self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
+        result = train_sft(self.base_model, rows, out, self.cfg.train,
+                           adapter=self.layout.adapter(i - 1))
+        write_json(self.layout.iteration(i) / "sft_log.json", result.log_history, indent=1)
+
+    def dpo_on_p(self, i: int) -> None:
+        from mctsep.train.dpo import train_dpo
+        from mctsep.train.evaluate import preference_metrics
+
+        out = self.layout.adapter(i)
+        if out.exists():
+            return
+        it = self.layout.iteration(i)
+        rows = read_jsonl(self.layout.search(i) / "dpo.jsonl")
+        train, heldout = split_by_task(rows, self.cfg.loop.heldout_fraction, self.cfg.loop.seed)
+        write_jsonl(it / "dpo_train.jsonl", train)
+        write_jsonl(it / "dpo_heldout.jsonl", heldout)
+        if not train:
+            self.say(f"iteration {i}: P is empty; no DPO")
+            _copy_adapter(self.layout.adapter_sft(i), out)
+            return
+        before = _metrics(preference_metrics, self.base_model, self.layout.adapter_sft(i), heldout)
+        self.say(f"iteration {i}: DPO on {len(train)} pairs ({len(heldout)} held out)")
+        result = train_dpo(self.base_model, train, out, self.cfg.train,
+                           adapter=self.layout.adapter_sft(i))
+        write_json(it / "dpo_log.json", result.log_history, indent=1)
+        after = _metrics(preference_metrics, self.base_model, out, heldout)
+        write_json(it / "preference.json", {"before": before, "after": after,
+                                            "rows": len(heldout), "train_rows": len(train)},
+                   indent=1)
+        if before and after:
+            self.say(f"iteration {i}: held-out preference accuracy "
+                     f"{before['accuracy']:.2f} -> {after['accuracy']:.2f}")
+
+    def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
+        from mctsep.eval import evaluate
+
+        if (out / "eval.json").exists() and _all_played(out, self._eval_tasks()):
+            import json
+
+            return json.loads((out / "eval.json").read_text())
+        tasks = self._eval_tasks()
+        policy = self._policy(adapter)
+        job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
+        meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
+                "adapter": str(adapter) if adapter else None, "stage": label,
+                "env": self.cfg.env.name, "split": self.cfg.loop.eval_split}
+        report = evaluate(
+            tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
+            on_episode=(lambda _e, _r: self.bars.advance(job)) if self.bars else None,
+        )
+        del policy
+        gc.collect()
+        o = report["overall"]
+        self.say(f"eval {label}: success {o['success_rate']:.2f} ({o['successes']}/{o['tasks']}), "
+                 f"steps {o['steps_all']:.1f}")
+        return report
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _eval_tasks(self) -> list[Task]:
+        loop = self.cfg.loop
+        tasks = self.source.tasks(loop.eval_split)
+        if loop.eval_sample == "stratified":
+            chosen = set(self._sample(tasks, loop.eval_limit, "eval"))
+            return [t for t in tasks if t in chosen]  # in the split's order
+        return tasks[: loop.eval_limit]
+
+    def _sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
+        """A seeded sample, covering the task types evenly where the split allows."""
+        if n is None or n >= len(tasks):
+            return tasks
+        rng = random.Random(f"{self.cfg.loop.seed}:{salt}")
+        by_type: dict[str, list[Task]] = {}
+        for task in tasks:
+            by_type.setdefault(task.task_type, []).append(task)
+        for group in by_type.values():
+            rng.shuffle(group)
+        chosen: list[Task] = []
+        while len(chosen) < n:
+            for group in by_type.values():
+                if group and len(chosen) < n:
+                    chosen.append(group.pop())
+        return chosen
+
+    def _policy(self, adapter: Path | None):
+        from mctsep.policy.hf import HFPolicy
+
+        update = {"adapter": str(adapter) if adapter else None}
+        return HFPolicy.from_config(self.cfg.policy.model_copy(update=update))
+
+
+def split_by_task(
+    rows: list[dict[str, Any]], heldout_fraction: float, seed: int
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Hold out whole tasks (not single rows), so held-out accuracy measures generalisation."""
+    def held(task: str) -> bool:
+        digest = hashlib.sha256(f"{seed}:{task}".encode()).digest()
+        return digest[0] / 256 < heldout_fraction
+
+    tasks = sorted({r["task"] for r in rows})
+    if len(tasks) >= 2 and heldout_fraction > 0 and not any(held(t) for t in tasks):
+        forced = tasks[-1]  # keep at least one task out, or there is nothing to measure
+        return [r for r in rows if r["task"] != forced], [r for r in rows if r["task"] == forced]
+    return [r for r in rows if not held(r["task"])], [r for r in rows if held(r["task"])]
+
+
+def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]]) -> dict | None:
+    return asdict(fn(base, adapter, rows)) if rows else None
+
+
+def _all_played(out: Path, tasks: list[Task]) -> bool:
+    return all((out / "episodes" / f"{t.slug}.json").exists() for t in tasks)
+
+
+def _copy_adapter(src: Path, dst: Path) -> None:
+    tmp = dst.with_name(f".{dst.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(src, tmp)
+    tmp.rename(dst)

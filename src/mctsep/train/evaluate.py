@@ -1,0 +1,123 @@
+"""How well a policy ranks the preference pairs: accuracy and DPO's log-ratio margin.
+
+A completion's log-likelihood is the sum of its token log-probs given the prompt, tokenised the
+way TRL tokenises DPO rows (the chat template on prompt + reply; the reply starts where that and
+the prompt with the generation prompt diverge), so these numbers are the quantities the DPO loss
+sees. The policy's own scoring (``policy/hf.py``) works on ``State`` objects, not messages, and
+length-normalises; ``length_normalized=True`` gives that ranking for the accuracy.
+
+Each sequence gets its own forward with ``logits_to_keep`` covering the reply only: exact (no
+padding), and the vocabulary-sized logits are never built for the prompt.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from mctsep.policy.base import PolicyError
+from mctsep.policy.loading import LoadedModel, load_model
+from mctsep.train import common
+from mctsep.train.common import TrainError
+from mctsep.train.dpo import clean_dpo_rows
+
+
+@dataclass(frozen=True)
+class PreferenceMetrics:
+    rows: int
+    # fraction of rows where log pi(chosen) > log pi(rejected)
+    accuracy: float
+    # mean of log pi(chosen) - log pi(rejected) (summed token log-probs)
+    gap: float
+    # mean of [log pi/pi_ref](chosen) - [log pi/pi_ref](rejected) = gap - reference gap
+    margin: float
+    # fraction of rows with a positive margin (TRL's rewards/accuracies)
+    margin_accuracy: float
+
+
+def completion_logps(
+    loaded: LoadedModel, prompt: list[common.Message], replies: Sequence[list[common.Message]]
+) -> list[tuple[float, int]]:
+    """(summed log-prob, token count) of each reply after ``prompt``."""
+    tokenizer, model = loaded.tokenizer, loaded.model
+    prompt_ids = common.chat_ids(tokenizer, prompt, generation_prompt=True)
+    out = []
+    for reply in replies:
+        ids = common.chat_ids(tokenizer, prompt + reply)
+        start = common.common_prefix(prompt_ids, ids)
+        n = len(ids) - start
+        if n <= 0:
+            raise TrainError("a reply renders to no tokens after its prompt")
+        inputs = torch.tensor([ids], device=loaded.device)
+        with torch.inference_mode():
+            logits = model(input_ids=inputs, logits_to_keep=n + 1).logits[0, :-1].float()
+        logps = torch.log_softmax(logits, dim=-1)
+        targets = inputs[0, start:]
+        out.append((float(logps.gather(1, targets[:, None]).sum()), n))
+    return out
+
+
+def _gaps(loaded: LoadedModel, rows: list[dict[str, Any]], normalise: bool) -> list[float]:
+    gaps = []
+    for row in rows:
+        (c, nc), (r, nr) = completion_logps(loaded, row["prompt"], [row["chosen"], row["rejected"]])
+        gaps.append(c / nc - r / nr if normalise else c - r)
+    return gaps
+
+
+def _load(model_path: str | Path | None, adapter: Path | None, device: str) -> LoadedModel:
+    try:
+        return load_model(model_path, adapter, device=device, dtype="auto")
+    except PolicyError as exc:
+        raise TrainError(str(exc)) from exc
+
+
+def preference_metrics(
+    model_path: str | Path | None,
+    adapter: Path | None,
+    rows: Sequence[dict[str, Any]],
+    reference_adapter: Path | None = None,
+    *,
+    device: str = "auto",
+    length_normalized: bool = False,
+) -> PreferenceMetrics:
+    """Accuracy, log-prob gap and DPO margin of base+``adapter`` on DPO rows.
+
+    The reference is base+``reference_adapter`` (None: the base model itself), i.e. the pi_ref
+    of the DPO stage: None for ``reference="base"``, the SFT adapter for "start"/"start_copy".
+    ``length_normalized`` applies to accuracy only; gap and margin are always summed log-probs.
+    """
+    clean = clean_dpo_rows(rows)
+    policy = _load(model_path, adapter, device)
+    gaps = _gaps(policy, clean, False)
+    ranked = _gaps(policy, clean, True) if length_normalized else gaps
+    del policy
+    reference = _load(model_path, reference_adapter, device)
+    ref_gaps = _gaps(reference, clean, False)
+    margins = [g - r for g, r in zip(gaps, ref_gaps, strict=True)]
+    n = len(clean)
+    return PreferenceMetrics(
+        rows=n,
+        accuracy=sum(g > 0 for g in ranked) / n,
+        gap=sum(gaps) / n,
+        margin=sum(margins) / n,
+        margin_accuracy=sum(m > 0 for m in margins) / n,
+    )
+
+
+def preference_accuracy(
+    model_path: str | Path | None,
+    adapter: Path | None,
+    rows: Sequence[dict[str, Any]],
+    *,
+    device: str = "auto",
+    length_normalized: bool = False,
+) -> float:
+    """Fraction of DPO rows where base+``adapter`` gives the chosen reply the higher log-prob."""
+    clean = clean_dpo_rows(rows)
+    gaps = _gaps(_load(model_path, adapter, device), clean, length_normalized)
+    return sum(g > 0 for g in gaps) / len(gaps)
