@@ -49,8 +49,18 @@ def load_config(root: Path) -> RunConfig:
 class Pipeline:
     """The stages of one run. ``say`` reports progress lines; long stages draw their own bars."""
 
-    def __init__(self, cfg: RunConfig, root: Path, say: Say = print, bars: Any = None) -> None:
+    def __init__(
+        self,
+        cfg: RunConfig,
+        root: Path,
+        say: Say = print,
+        bars: Any = None,
+        policy_factory: Callable[[Path | None], Any] | None = None,
+    ) -> None:
         self.cfg = cfg
+        # Builds the acting policy from an adapter folder; None: the HF model of cfg.policy.
+        # Tests inject scripted policies here to exercise the stages around real training.
+        self.policy_factory = policy_factory
         self.layout = RunLayout(root)
         self.say = say
         self.bars = bars  # a rich Progress (or None) shared by the long stages
@@ -92,7 +102,7 @@ class Pipeline:
         loop = self.cfg.loop
         rows_path = self.layout.iteration(0) / "expert_sft.jsonl"
         if not rows_path.exists():
-            tasks = self._sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
+            tasks = self.sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
             self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
             trajectories = expert_trajectories(self.env, tasks, self.cfg.search.exclude_actions)
             write_jsonl(rows_path, sft_rows(trajectories, self.cfg.policy))
@@ -108,7 +118,7 @@ class Pipeline:
         if (out / "summary.json").exists():
             return
         loop = self.cfg.loop
-        tasks = self._sample(self.source.tasks(loop.search_split), loop.search_tasks, f"s{i}")
+        tasks = self.sample(self.source.tasks(loop.search_split), loop.search_tasks, f"s{i}")
         self.say(f"iteration {i}: MCTS on {len(tasks)} {loop.search_split} tasks")
         policy = self._policy(self.layout.adapter(i - 1))
         job = self.bars.add_task(f"iter {i}: search", total=len(tasks)) if self.bars else None
@@ -170,11 +180,11 @@ class Pipeline:
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
         from mctsep.eval import evaluate
 
-        if (out / "eval.json").exists() and _all_played(out, self._eval_tasks()):
+        if (out / "eval.json").exists() and _all_played(out, self.eval_tasks()):
             import json
 
             return json.loads((out / "eval.json").read_text())
-        tasks = self._eval_tasks()
+        tasks = self.eval_tasks()
         policy = self._policy(adapter)
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
         meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
@@ -193,15 +203,15 @@ class Pipeline:
 
     # -- helpers -----------------------------------------------------------------------------
 
-    def _eval_tasks(self) -> list[Task]:
+    def eval_tasks(self) -> list[Task]:
         loop = self.cfg.loop
         tasks = self.source.tasks(loop.eval_split)
         if loop.eval_sample == "stratified":
-            chosen = set(self._sample(tasks, loop.eval_limit, "eval"))
+            chosen = set(self.sample(tasks, loop.eval_limit, "eval"))
             return [t for t in tasks if t in chosen]  # in the split's order
         return tasks[: loop.eval_limit]
 
-    def _sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
+    def sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
         """A seeded sample, covering the task types evenly where the split allows."""
         if n is None or n >= len(tasks):
             return tasks
@@ -221,6 +231,8 @@ class Pipeline:
     def _policy(self, adapter: Path | None):
         from mctsep.policy.hf import HFPolicy
 
+        if self.policy_factory is not None:
+            return self.policy_factory(adapter)
         update = {"adapter": str(adapter) if adapter else None}
         return HFPolicy.from_config(self.cfg.policy.model_copy(update=update))
 

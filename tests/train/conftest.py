@@ -1,22 +1,15 @@
-"""Fixtures for the training tests: a tiny ChatML tokenizer + random Llama saved as a base folder.
-
-The builders come from tests/policy/helpers.py (owned by the policy tests; imported, not copied).
-The tokenizer is rebuilt here because the policy tests keep theirs in a conftest fixture.
-"""
+"""Rows and configs for the training tests (the tiny base model folder is in tests/conftest.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import pytest
 import torch
-from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
-from transformers import PreTrainedTokenizerFast
 
 from mctsep.config import TrainConfig, train_preset
 from mctsep.policy.prompts import messages
-from tests.policy.helpers import CANDIDATES, CHATML, CORPUS, TRAJECTORY, states, tiny_llama
+from tests.policy.helpers import CANDIDATES, TRAJECTORY, states
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -26,37 +19,6 @@ def _one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
-
-
-def build_tokenizer() -> PreTrainedTokenizerFast:
-    backend = Tokenizer(models.BPE())
-    backend.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
-    backend.decoder = decoders.ByteLevel()
-    trainer = trainers.BpeTrainer(
-        vocab_size=1000,
-        special_tokens=["<|endoftext|>", "<|im_start|>", "<|im_end|>"],
-        initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
-    )
-    backend.train_from_iterator(CORPUS * 3, trainer=trainer)
-    tok = PreTrainedTokenizerFast(
-        tokenizer_object=backend, eos_token="<|im_end|>", pad_token="<|endoftext|>"
-    )
-    tok.chat_template = CHATML
-    return tok
-
-
-@pytest.fixture(scope="session")
-def tiny_tokenizer() -> PreTrainedTokenizerFast:
-    return build_tokenizer()
-
-
-@pytest.fixture(scope="session")
-def base_model(tmp_path_factory: pytest.TempPathFactory, tiny_tokenizer) -> Path:
-    """A local HF folder (config, safetensors, tokenizer) holding the tiny random Llama."""
-    folder = tmp_path_factory.mktemp("base") / "tiny-llama"
-    tiny_llama(len(tiny_tokenizer)).save_pretrained(folder)
-    tiny_tokenizer.save_pretrained(folder)
-    return folder
 
 
 def sft_rows() -> list[dict[str, Any]]:

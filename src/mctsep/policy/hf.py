@@ -4,9 +4,11 @@ A prior call costs, instead of one full forward per candidate:
 
 1. one prefill of the prompt's tokens that no cached prefix covers (``policy/cache.py``): along a
    trajectory or down a tree that is only the new action + observation + candidate list;
-2. one batched forward of all candidate continuations on top of that prefix: the prefix cache is
-   expanded along the batch (``DynamicCache.batch_repeat_interleave``), candidates are
-   right-padded and masked.
+2. one forward of all candidate continuations on top of that prefix. ``scoring="batched"``
+   expands the prompt cache along the batch (``DynamicCache.batch_repeat_interleave``) and
+   right-pads the candidates under a 2D mask; ``scoring="packed"`` (default) puts all candidates
+   in a single row under a tree-attention 4D mask, so the prompt's K/V are never copied per
+   candidate. Both give the same numbers; packed is faster on CPU (benchmarks/policy_speed.py).
 
 Scoring (the paper's pi_theta(a|s)): the continuation of a candidate is its tokens followed by the
 assistant's end-of-turn token (``PromptRenderer.continuation_ids``), so a candidate that is a
@@ -23,21 +25,20 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import torch
 from transformers import DynamicCache, GenerationConfig, PreTrainedModel, PreTrainedTokenizerBase
 
+from mctsep.config import PolicyConfig
 from mctsep.policy.base import PolicyStats, greedy
 from mctsep.policy.cache import PrefixCache, fork, supports_prefix_reuse
 from mctsep.policy.prompts import CRITIC_QUESTION, SYSTEM_PROMPT, PromptRenderer
 from mctsep.state import State
 
-if TYPE_CHECKING:
-    from mctsep.config import PolicyConfig
-
-YES_WORDS = ("yes", "Yes", "YES")
-NO_WORDS = ("no", "No", "NO")
+# Case variants of the critic's answer; each contributes its first token ("YES" would add "Y").
+YES_WORDS = ("yes", "Yes")
+NO_WORDS = ("no", "No")
+_DEFAULTS = PolicyConfig()
 
 
 class HFPolicy:
@@ -48,12 +49,13 @@ class HFPolicy:
         model: PreTrainedModel,
         tokenizer: PreTrainedTokenizerBase,
         *,
-        history_window: int | None = None,
-        list_candidates: bool = True,
-        cache_entries: int = 64,
-        cache_mb: float | None = None,
-        score_batch: int = 64,
-        max_new_tokens: int = 32,
+        history_window: int | None = _DEFAULTS.history_window,
+        list_candidates: bool = _DEFAULTS.list_candidates,
+        cache_entries: int = _DEFAULTS.cache_entries,
+        cache_mb: float | None = _DEFAULTS.cache_mb,
+        score_batch: int = _DEFAULTS.score_batch,
+        scoring: str = _DEFAULTS.scoring,
+        max_new_tokens: int = _DEFAULTS.max_new_tokens,
         critic_question: str = CRITIC_QUESTION,
         system_prompt: str = SYSTEM_PROMPT,
         critic_policy: HFPolicy | None = None,
@@ -70,6 +72,11 @@ class HFPolicy:
         self.cache = PrefixCache(cache_entries, cache_mb)
         self.reuse = supports_prefix_reuse(model.config)
         self.score_batch = score_batch
+        if scoring not in ("packed", "batched"):
+            raise ValueError(f"scoring must be 'packed' or 'batched', got {scoring!r}")
+        # A custom 4D mask reaches eager/sdpa attention as is; other kernels get the batch layout.
+        attention = getattr(model.config, "_attn_implementation", "sdpa")
+        self.scoring = scoring if attention in ("eager", "sdpa") else "batched"
         self.max_new_tokens = max_new_tokens
         self.critic_question = critic_question
         self.stats = stats if stats is not None else PolicyStats()
@@ -92,6 +99,7 @@ class HFPolicy:
             "cache_entries": config.cache_entries,
             "cache_mb": config.cache_mb,
             "score_batch": config.score_batch,
+            "scoring": config.scoring,
             "max_new_tokens": config.max_new_tokens,
             "critic_question": config.critic_question,
             "stats": stats,
@@ -106,13 +114,14 @@ class HFPolicy:
     @classmethod
     def from_pretrained(cls, model: str | Path | None = None, **kwargs: object) -> HFPolicy:
         """Convenience: ``HFPolicy.from_pretrained()`` is the default model with defaults."""
-        from mctsep.config import PolicyConfig
-
         return cls.from_config(PolicyConfig(model=None if model is None else str(model), **kwargs))
 
     # -- Policy protocol ---------------------------------------------------------------------
 
     def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
+        if len(candidates) == 1:  # the softmax of one score: no model call needed
+            self.stats.prior_calls += 1
+            return [1.0]
         scores = self.scores(state, candidates)
         top = max(scores)
         weights = [math.exp(s - top) for s in scores]
@@ -125,7 +134,7 @@ class HFPolicy:
     def critic(self, state: State) -> float:
         """sigmoid(log P(yes) - log P(no)) for the first reply token after the critic question.
 
-        Both sides sum the case variants ("yes", "Yes", "YES"), as the model may capitalise.
+        Both sides sum the case variants ("yes", "Yes"), as the model may capitalise.
         """
         if self.critic_policy is not None:
             return self.critic_policy.critic(state)
@@ -191,19 +200,31 @@ class HFPolicy:
     def _score_batch(
         self, kv: DynamicCache, last_logits: torch.Tensor, continuations: list[list[int]]
     ) -> list[float]:
-        """Summed log-probs of continuations after the prompt held in ``kv``, in one forward.
+        """Summed log-probs of ``continuations`` after the prompt held in ``kv``, in one forward.
 
-        The first token of each continuation is scored with the prompt's last logits; the
-        continuation minus its last token is the batch input, right-padded (a real token then
-        only ever attends to real tokens; the mask covers the padding anyway).
+        The first token of each continuation is scored with the prompt's last logits, so only
+        each continuation minus its last token is fed to the model.
         """
         first_lp = last_logits.log_softmax(-1)
-        firsts = [first_lp[c[0]] for c in continuations]
+        firsts = [float(first_lp[c[0]]) for c in continuations]
+        if max(len(c) for c in continuations) == 1:
+            return firsts
+        if self.scoring == "packed":
+            rest = self._rest_packed(kv, continuations)
+        else:
+            rest = self._rest_batched(kv, continuations)
+        self.stats.forwards += 1
+        self.stats.tokens_scored += sum(len(c) - 1 for c in continuations)
+        return [f + r for f, r in zip(firsts, rest, strict=True)]
+
+    def _rest_batched(self, kv: DynamicCache, continuations: list[list[int]]) -> list[float]:
+        """Candidates as a batch: the prompt cache repeated along the batch, right-padded rows.
+
+        Right padding means a real token only ever attends to real tokens; the 2D mask covers the
+        padding anyway. Costs batch x prompt-length K/V copies in every layer.
+        """
+        batch, prompt_len = len(continuations), kv.get_seq_length()
         width = max(len(c) for c in continuations) - 1
-        if width == 0:
-            return [float(f) for f in firsts]
-        batch = len(continuations)
-        prompt_len = kv.get_seq_length()
         inputs = torch.full((batch, width), self.pad_id, dtype=torch.long)
         targets = torch.zeros((batch, width), dtype=torch.long)
         real = torch.zeros((batch, width), dtype=torch.bool)
@@ -222,12 +243,53 @@ class HFPolicy:
                 past_key_values=expanded,
                 use_cache=True,
             ).logits.float()
-        self.stats.forwards += 1
-        self.stats.tokens_scored += int(real.sum())
         targets, real = targets.to(self.device), real.to(self.device)
         picked = logits.gather(-1, targets.unsqueeze(-1)).squeeze(-1) - logits.logsumexp(-1)
-        rest = (picked * real).sum(-1)
-        return [float(f + r) for f, r in zip(firsts, rest, strict=True)]
+        return (picked * real).sum(-1).tolist()
+
+    def _rest_packed(self, kv: DynamicCache, continuations: list[list[int]]) -> list[float]:
+        """Candidates packed into ONE row on top of the prompt cache (tree attention).
+
+        Each candidate token sees the whole prompt and its own candidate's earlier tokens (a 4D
+        additive mask, which transformers passes to eager/sdpa attention as is), and gets the
+        position it would have right after the prompt. Same numbers as the batched layout, but
+        the prompt's K/V are not copied once per candidate: on CPU this is several times faster
+        (benchmarks/policy_speed.py).
+        """
+        prompt_len = kv.get_seq_length()
+        owner, offset, inputs, targets = [], [], [], []
+        for i, c in enumerate(continuations):
+            n = len(c) - 1
+            owner += [i] * n
+            offset += range(n)
+            inputs += c[:-1]
+            targets += c[1:]
+        owner_t, offset_t = torch.tensor(owner), torch.tensor(offset)
+        total = len(inputs)
+        allowed = torch.ones((total, prompt_len + total), dtype=torch.bool)
+        allowed[:, prompt_len:] = (owner_t[:, None] == owner_t[None, :]) & (
+            offset_t[None, :] <= offset_t[:, None]
+        )
+        dtype = self.model.dtype
+        mask = torch.zeros((1, 1, total, prompt_len + total), dtype=dtype)
+        mask.masked_fill_(~allowed, torch.finfo(dtype).min)
+        with torch.inference_mode():
+            logits = (
+                self.model(
+                    input_ids=torch.tensor([inputs], device=self.device),
+                    attention_mask=mask.to(self.device),
+                    position_ids=(prompt_len + offset_t).unsqueeze(0).to(self.device),
+                    past_key_values=fork(kv),
+                    use_cache=True,
+                )
+                .logits[0]
+                .float()
+            )
+        target_t = torch.tensor(targets, device=self.device)
+        picked = logits.gather(-1, target_t.unsqueeze(-1)).squeeze(-1) - logits.logsumexp(-1)
+        sums = torch.zeros(len(continuations), dtype=picked.dtype, device=self.device)
+        sums.index_add_(0, owner_t.to(self.device), picked)
+        return sums.tolist()
 
     # -- prefill with reuse ------------------------------------------------------------------
 

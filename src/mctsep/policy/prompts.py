@@ -65,7 +65,7 @@ CRITIC_QUESTION: str = PolicyConfig.model_fields["critic_question"].default
 
 Message = dict[str, str]
 
-_SENTINELS = ("\x01MCTSEP-U1\x01", "\x01MCTSEP-A1\x01", "\x01MCTSEP-U2\x01")
+_SENTINELS = tuple(f"\x01mctsep-{name}\x01" for name in ("u1", "a1", "u2", "a2", "u3"))
 
 
 class ChatTokenizer(Protocol):
@@ -174,12 +174,14 @@ class PromptRenderer:
         return text
 
     def _derive_glue(self) -> None:
-        u1, a1, u2 = _SENTINELS
+        u1, a1, u2, a2, u3 = _SENTINELS
         convo = [
             {"role": "system", "content": self.system_prompt},
             {"role": "user", "content": u1},
             {"role": "assistant", "content": a1},
             {"role": "user", "content": u2},
+            {"role": "assistant", "content": a2},
+            {"role": "user", "content": u3},
         ]
         full = self._render(convo, generation_prompt=True)
         ended = self._render(convo[:3], generation_prompt=False)
@@ -190,9 +192,16 @@ class PromptRenderer:
             )
         head = _between(full, None, u1)  # system turn + user header (+ BOS text, if any)
         user_to_assistant = _between(full, u1, a1)
-        assistant_to_user = _between(full, a1, u2)
-        tail = _between(full, u2, None)  # end of the last user turn + generation prompt
+        assistant_to_user = _between(full, a1, u2)  # glue before a user turn that is not last
+        tail = _between(full, u3, None)  # end of the last user turn + generation prompt
         assistant_end = _between(ended, a1, None)
+        # A template that marks the start of the final user turn cannot be prefix-stable (the
+        # mark moves every step). The renderer keeps the stable glue, so its ids then differ
+        # from the template's own rendering of messages() in that one place.
+        self.template_marks_last_turn = (
+            _between(full, a2, u3) != assistant_to_user
+            or _between(full, u2, a2) != user_to_assistant
+        )
         if not assistant_end.strip():
             raise PolicyError("the chat template does not close an assistant turn")
         self._head = self._encode(head)

@@ -1,0 +1,111 @@
+"""Algorithm 1 end to end on generated games with a tiny model: adapters, datasets, metrics, and
+a run killed mid-stage that resumes without redoing finished stages."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import pytest
+
+from mctsep.config import EnvConfig, LoopConfig, PolicyConfig, RunConfig, search_preset
+from mctsep.envs.alfworld import AlfworldEnv
+from mctsep.layout import RunLayout
+from mctsep.loop import Pipeline, load_config, split_by_task
+from mctsep.state import State
+from tests.train.conftest import tiny_config
+
+pytestmark = pytest.mark.slow
+
+
+class WalkthroughGuide:
+    """Scripted acting policy that knows every generated game's walkthrough, so search finds B
+    and P for the real training stages to consume (the stages, not the policy, are under test)."""
+
+    def __init__(self, plans: dict[str, list[str]]) -> None:
+        self.plans = plans
+
+    def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
+        plan = self.plans.get(state.observation, [])
+        want = plan[state.depth] if state.depth < len(plan) else None
+        raw = [3.0 if c == want else 1.0 for c in candidates]
+        return [r / sum(raw) for r in raw]
+
+    def act(self, state: State, candidates: Sequence[str]) -> str:
+        probs = self.prior(state, candidates)
+        return candidates[max(range(len(candidates)), key=lambda i: probs[i])]
+
+    def critic(self, state: State) -> float:
+        return 1.0
+
+
+def guide_for(pipeline: Pipeline) -> WalkthroughGuide:
+    """Walkthroughs of every task the pipeline will search or evaluate."""
+    cfg, env, plans = pipeline.cfg, AlfworldEnv(), {}
+    searched = pipeline.sample(pipeline.source.tasks(cfg.loop.search_split),
+                               cfg.loop.search_tasks, "s1")
+    for task in searched + pipeline.eval_tasks():
+        observation = env.reset(task)
+        plans[observation] = env.expert() or []
+    return WalkthroughGuide(plans)
+
+
+def run_config(base_model: Path) -> RunConfig:
+    return RunConfig(
+        env=EnvConfig(name="generated", max_steps=12),
+        policy=PolicyConfig(model=str(base_model)),
+        search=search_preset("tiny", max_steps=10, max_depth=4, simulations=6, c_puct=5.0),
+        train=tiny_config(max_steps=2, batch_size=2, max_length=1024),
+        loop=LoopConfig(iterations=1, expert_split="train", expert_tasks=6, search_split="train",
+                        search_tasks=3, eval_split="test", eval_limit=3, heldout_fraction=0.34),
+    )
+
+
+def test_one_iteration_end_to_end_and_resume_after_a_kill(base_model: Path, tmp_path: Path) -> None:
+    cfg, root = run_config(base_model), tmp_path / "run"
+    guide = guide_for(Pipeline(cfg, root))
+    said: list[str] = []
+
+    def kill_at_dpo(message: str) -> None:
+        said.append(message)
+        if message.startswith("iteration 1: DPO"):
+            raise KeyboardInterrupt  # the process dies in the middle of the DPO stage
+
+    with pytest.raises(KeyboardInterrupt):
+        Pipeline(cfg, root, say=kill_at_dpo, policy_factory=lambda _a: guide).run()
+    layout = RunLayout(root)
+    assert (layout.adapter(0) / "adapter_model.safetensors").exists()
+    assert (layout.adapter_sft(1) / "adapter_model.safetensors").exists()
+    assert not layout.adapter(1).exists()  # the killed stage left nothing half-written
+    weights = "adapter_model.safetensors"
+    done = [layout.adapter(0) / weights, layout.adapter_sft(1) / weights,
+            layout.search(1) / "summary.json"]
+    finished = {p: p.stat().st_mtime_ns for p in done}
+
+    resumed: list[str] = []
+    Pipeline(load_config(root), root, say=resumed.append, policy_factory=lambda _a: guide).run()
+    assert not any("SFT on" in m or "MCTS on" in m for m in resumed)  # finished stages skipped
+    assert any(m.startswith("iteration 1: DPO") for m in resumed)
+    for path, mtime in finished.items():
+        assert path.stat().st_mtime_ns == mtime, f"{path} was redone"
+
+    assert (layout.adapter(1) / "adapter_model.safetensors").exists()
+    sft = (layout.search(1) / "sft.jsonl").read_text().splitlines()
+    dpo = (layout.search(1) / "dpo.jsonl").read_text().splitlines()
+    assert sft and dpo
+    assert json.loads((layout.iteration(0) / "sft_log.json").read_text())  # TRL log_history
+    assert json.loads((layout.iteration(1) / "dpo_log.json").read_text())
+    pref = json.loads((layout.iteration(1) / "preference.json").read_text())
+    assert pref["rows"] > 0 and 0.0 <= pref["after"]["accuracy"] <= 1.0
+    for stage in (layout.eval_base, layout.eval(0), layout.eval(1)):
+        report = json.loads((stage / "eval.json").read_text())
+        assert report["overall"]["tasks"] == 3
+    assert load_config(root) == cfg
+
+
+def test_held_out_pairs_are_whole_tasks() -> None:
+    rows = [{"task": f"t{i % 5}", "n": i} for i in range(20)]
+    train, held = split_by_task(rows, 0.3, seed=0)
+    assert train and held and len(train) + len(held) == 20
+    assert {r["task"] for r in train}.isdisjoint({r["task"] for r in held})
