@@ -10,10 +10,20 @@ import os
 from pathlib import Path
 
 import pytest
+import torch
 from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
 from transformers import PreTrainedTokenizerFast
 
 from tests.policy.helpers import CHATML, CORPUS, tiny_llama
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """Tests run small matmuls: thread hand-offs cost more than they save on 2 busy cores."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="session")

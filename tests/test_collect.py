@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -12,9 +11,8 @@ from mctsep.collect import collect, resolve_task, tree_name
 from mctsep.config import PolicyConfig, SearchConfig, search_preset
 from mctsep.envs.alfworld import AlfworldEnv
 from mctsep.envs.base import Task
-from mctsep.state import State
 from mctsep.train.datasets import read_jsonl
-from tests.search.fakes import TASK, FakeEnv, FakePolicy
+from tests.search.fakes import TASK, FakeEnv, FakePolicy, PlanGuide
 
 MISLEADING = {"go b": 2.0, "go a": 1.5, "take key": 3.0, "open door": 3.0}
 FAKE_TASKS = [Task(f"fake/door-{i}", TASK.goal, TASK.task_type, "fake") for i in range(3)]
@@ -68,27 +66,6 @@ def test_interrupted_collection_resumes_without_redoing_tasks(tmp_path: Path) ->
         assert (broken / name).read_text() == (whole / name).read_text()
 
 
-class ExpertGuide:
-    """Puts most prior mass on the walkthrough's next action: a scripted stand-in for a trained
-    policy, so a short search on a real game surely finds wins (the search logic is under test,
-    with the real engine)."""
-
-    def __init__(self, plan: list[str]) -> None:
-        self.plan = plan
-
-    def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
-        want = self.plan[state.depth] if state.depth < len(self.plan) else None
-        raw = [3.0 if c == want else 1.0 for c in candidates]
-        return [r / sum(raw) for r in raw]
-
-    def act(self, state: State, candidates: Sequence[str]) -> str:
-        probs = self.prior(state, candidates)
-        return candidates[max(range(len(candidates)), key=lambda i: probs[i])]
-
-    def critic(self, state: State) -> float:
-        return 1.0
-
-
 @pytest.mark.alfworld
 def test_b_from_a_real_game_replays_to_won(alfworld_tasks, tmp_path: Path) -> None:
     task = next(t for t in alfworld_tasks.tasks("valid_train") if t.task_type == "Heat&Place")
@@ -96,7 +73,7 @@ def test_b_from_a_real_game_replays_to_won(alfworld_tasks, tmp_path: Path) -> No
     env.reset(task)
     plan = env.expert() or []
     cfg = search_preset("tiny", max_steps=len(plan) + 2, max_depth=4, simulations=4, c_puct=3.0)
-    (y,) = collect([task], env, ExpertGuide(plan), cfg, PolicyConfig(), tmp_path)
+    (y,) = collect([task], env, PlanGuide(plan), cfg, PolicyConfig(), tmp_path)
     assert y.won and y.success_found and y.pairs > 0
     assert env.hard_resets == 1  # the whole search ran on one engine, by restores
     rows = read_jsonl(tmp_path / "trajectories.jsonl")

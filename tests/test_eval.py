@@ -10,8 +10,7 @@ import pytest
 from mctsep.envs.alfworld import AlfworldEnv
 from mctsep.envs.base import Task
 from mctsep.eval import comparison_table, evaluate, markdown_table, play, wilson
-from tests.search.fakes import TASK, FakeEnv, FakePolicy
-from tests.test_collect import ExpertGuide
+from tests.search.fakes import TASK, FakeEnv, FakePolicy, PlanGuide
 
 GOOD = {"go a": 3.0, "take key": 3.0, "open door": 3.0}
 TASKS = [
@@ -82,7 +81,7 @@ def test_evaluation_on_real_games(alfworld_tasks, tmp_path: Path) -> None:
     env = AlfworldEnv()
     for task in tasks:
         env.reset(task)
-        episode = play(env, ExpertGuide(env.expert() or []), task)
+        episode = play(env, PlanGuide(env.expert() or []), task)
         assert episode.won and episode.steps == len(env.expert() or [])
     report = evaluate(tasks, env, FakePolicy({"look": 9.0}), tmp_path, max_steps=3)
     assert report["overall"]["successes"] == 0 and report["overall"]["steps_all"] == 3

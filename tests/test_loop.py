@@ -4,7 +4,6 @@ a run killed mid-stage that resumes without redoing finished stages."""
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -13,34 +12,13 @@ from mctsep.config import EnvConfig, LoopConfig, PolicyConfig, RunConfig, search
 from mctsep.envs.alfworld import AlfworldEnv
 from mctsep.layout import RunLayout
 from mctsep.loop import Pipeline, load_config, split_by_task
-from mctsep.state import State
+from tests.search.fakes import PlanGuide
 from tests.train.conftest import tiny_config
 
 pytestmark = pytest.mark.slow
 
 
-class WalkthroughGuide:
-    """Scripted acting policy that knows every generated game's walkthrough, so search finds B
-    and P for the real training stages to consume (the stages, not the policy, are under test)."""
-
-    def __init__(self, plans: dict[str, list[str]]) -> None:
-        self.plans = plans
-
-    def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
-        plan = self.plans.get(state.observation, [])
-        want = plan[state.depth] if state.depth < len(plan) else None
-        raw = [3.0 if c == want else 1.0 for c in candidates]
-        return [r / sum(raw) for r in raw]
-
-    def act(self, state: State, candidates: Sequence[str]) -> str:
-        probs = self.prior(state, candidates)
-        return candidates[max(range(len(candidates)), key=lambda i: probs[i])]
-
-    def critic(self, state: State) -> float:
-        return 1.0
-
-
-def guide_for(pipeline: Pipeline) -> WalkthroughGuide:
+def guide_for(pipeline: Pipeline) -> PlanGuide:
     """Walkthroughs of every task the pipeline will search or evaluate."""
     cfg, env, plans = pipeline.cfg, AlfworldEnv(), {}
     searched = pipeline.sample(pipeline.source.tasks(cfg.loop.search_split),
@@ -48,7 +26,7 @@ def guide_for(pipeline: Pipeline) -> WalkthroughGuide:
     for task in searched + pipeline.eval_tasks():
         observation = env.reset(task)
         plans[observation] = env.expert() or []
-    return WalkthroughGuide(plans)
+    return PlanGuide(plans)
 
 
 def run_config(base_model: Path) -> RunConfig:

@@ -1,8 +1,6 @@
-"""Fixtures for the policy tests: a tiny tokenizer and a tiny random Llama, built offline here.
-
-The tokenizer is a byte-level BPE trained in memory on ALFWorld-like text with a ChatML chat
-template (the template SmolLM2 uses); the model is a 2-layer Llama with a large init range, so its
-next-token distributions are peaked and scoring differences are visible.
+"""Fixtures for the policy tests: the tiny random Llama (on tests/conftest.py's tiny tokenizer)
+and SmolLM2's real tokenizer. The Llama has a large init range, so its next-token
+distributions are peaked and scoring differences are visible.
 """
 
 from __future__ import annotations
@@ -11,38 +9,9 @@ import importlib.util
 from pathlib import Path
 
 import pytest
-import torch
-from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
 from transformers import LlamaForCausalLM, PreTrainedTokenizerFast
 
-from tests.policy.helpers import CHATML, CORPUS, tiny_llama
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny matmuls: thread hand-offs cost more than they save, badly so on a busy machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="session")
-def tiny_tokenizer() -> PreTrainedTokenizerFast:
-    backend = Tokenizer(models.BPE())
-    backend.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
-    backend.decoder = decoders.ByteLevel()
-    trainer = trainers.BpeTrainer(
-        vocab_size=1000,
-        special_tokens=["<|endoftext|>", "<|im_start|>", "<|im_end|>"],
-        initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
-    )
-    backend.train_from_iterator(CORPUS * 3, trainer=trainer)
-    tok = PreTrainedTokenizerFast(
-        tokenizer_object=backend, eos_token="<|im_end|>", pad_token="<|endoftext|>"
-    )
-    tok.chat_template = CHATML
-    return tok
+from tests.policy.helpers import tiny_llama
 
 
 @pytest.fixture(scope="session")

@@ -97,3 +97,26 @@ class FakePolicy:
         self.calls["critic"] += 1
         self.critic_states.append(state)
         return self.critic_value
+
+
+class PlanGuide:
+    """Scripted policy with most prior mass on the next action of a known plan: a stand-in for
+    a trained policy, so short searches on real games surely find wins (what is under test is
+    the search or the stages around it, on the real engine). ``plans`` is one plan for every
+    state, or a plan per first observation (one per task)."""
+
+    def __init__(self, plans: list[str] | dict[str, list[str]]) -> None:
+        self.plans = plans
+
+    def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
+        plan = self.plans if isinstance(self.plans, list) else self.plans.get(state.observation, [])
+        want = plan[state.depth] if state.depth < len(plan) else None
+        raw = [3.0 if c == want else 1.0 for c in candidates]
+        return [r / sum(raw) for r in raw]
+
+    def act(self, state: State, candidates: Sequence[str]) -> str:
+        probs = self.prior(state, candidates)
+        return candidates[max(range(len(candidates)), key=lambda i: probs[i])]
+
+    def critic(self, state: State) -> float:
+        return 1.0

@@ -4,21 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import pytest
-import torch
-
 from mctsep.config import TrainConfig, train_preset
 from mctsep.policy.prompts import messages
 from tests.policy.helpers import CANDIDATES, TRAJECTORY, states
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny matmuls: thread hand-offs cost more than they save, badly so on a busy machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def sft_rows() -> list[dict[str, Any]]:

@@ -8,26 +8,24 @@ place, so a crash could leave half an adapter where a resumed run would trust it
 
 from __future__ import annotations
 
+import mctsep.offline  # noqa: F401  (first: no network for transformers / huggingface_hub)
+
+# isort: split
+
+import gc
+import json
+import logging
 import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
 
-# Nothing in training may reach the network: set before transformers/huggingface_hub load
-# (policy/loading.py forces the same; this module must not depend on import order for it).
-os.environ["HF_HUB_OFFLINE"] = "1"
-os.environ["TRANSFORMERS_OFFLINE"] = "1"
-
-import gc  # noqa: E402
-import json  # noqa: E402
-import logging  # noqa: E402
-import shutil  # noqa: E402
-import tempfile  # noqa: E402
-from collections.abc import Callable, Iterator, Sequence  # noqa: E402
-from contextlib import contextmanager  # noqa: E402
-from dataclasses import dataclass, field  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any, Literal  # noqa: E402
-
-import torch  # noqa: E402
-from transformers import (  # noqa: E402
+import torch
+from transformers import (
     AutoModelForCausalLM,
     AutoTokenizer,
     PreTrainedModel,
@@ -35,10 +33,10 @@ from transformers import (  # noqa: E402
     TrainerCallback,
 )
 
-import mctsep.policy.loading as loading  # noqa: E402
-from mctsep.atomic import write_json  # noqa: E402
-from mctsep.config import TrainConfig  # noqa: E402
-from mctsep.policy.base import PolicyError  # noqa: E402
+import mctsep.policy.loading as loading
+from mctsep.atomic import write_json
+from mctsep.config import TrainConfig
+from mctsep.policy.base import PolicyError
 
 log = logging.getLogger(__name__)
 
