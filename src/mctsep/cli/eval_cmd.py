@@ -8,6 +8,7 @@ import typer
 from rich.console import Console
 from rich.markdown import Markdown
 
+from mctsep.atomic import atomic_open
 from mctsep.cli.progress import task_progress
 from mctsep.config import ConfigError, PolicyConfig
 from mctsep.envs.registry import ENV_NAMES, make_env, task_source
@@ -52,5 +53,7 @@ def evaluate(
 
         report = run_eval(tasks, game, policy, out, max_steps, decode, tick, meta)
     console.print(Markdown((out / "eval.md").read_text()))
-    console.print(Markdown(comparison_table(report, "mctsep (this run)")))
-    console.print(f"episodes, eval.json, eval.md -> {out}", highlight=False)
+    with atomic_open(out / "comparison.md") as fh:
+        fh.write(comparison_table(report, "mctsep (this run)"))
+    console.print(f"episodes, eval.json, eval.md, comparison.md (next to the paper's rows) -> "
+                  f"{out}", highlight=False)

@@ -124,18 +124,18 @@ def stage_table(root: Path) -> Table:
 
 
 def demo_config(env: str) -> RunConfig:
-    """Sized to finish within 15 minutes on a 2-core CPU with SmolLM2-135M: 12 evaluation tasks
-    (two per type) capped at 15 steps, 48 expert walkthroughs, MCTS with the paper's width and
-    simulations on 3 tasks (lookahead 6, 10 moves), 20 optimizer steps per training stage."""
+    """Sized to finish within 15 minutes on a 2-core CPU with SmolLM2-135M: 6 evaluation tasks
+    (one per type) capped at 15 steps, 48 expert walkthroughs, MCTS with the paper's width and
+    simulations on 2 tasks (lookahead 5, 8 moves), 16 optimizer steps per training stage."""
     split_eval = "valid_seen" if env == "alfworld" else "test"
     return RunConfig(
         env=EnvConfig(name=env, max_steps=15),
         policy=PolicyConfig(),
-        search=search_preset("paper", max_steps=10, max_depth=6),
-        train=train_preset("cpu", max_steps=20),
+        search=search_preset("paper", max_steps=8, max_depth=5),
+        train=train_preset("cpu", max_steps=16),
         loop=LoopConfig(
             iterations=1, expert_split="train", expert_tasks=48, search_split="train",
-            search_tasks=3, eval_split=split_eval, eval_limit=12, eval_sample="stratified",
+            search_tasks=2, eval_split=split_eval, eval_limit=6, eval_sample="stratified",
         ),
     )
 
