@@ -83,12 +83,14 @@ SEARCH_PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+def _preset(kind: str, presets: dict[str, dict[str, Any]], name: str, overrides: dict) -> dict:
+    if name not in presets:
+        raise ConfigError(f"unknown {kind} preset '{name}': choose one of {', '.join(presets)}")
+    return {**presets[name], **overrides}
+
+
 def search_preset(name: str, **overrides: Any) -> SearchConfig:
-    if name not in SEARCH_PRESETS:
-        raise ConfigError(
-            f"unknown search preset '{name}': choose one of {', '.join(SEARCH_PRESETS)}"
-        )
-    return SearchConfig(**{**SEARCH_PRESETS[name], **overrides})
+    return SearchConfig(**_preset("search", SEARCH_PRESETS, name, overrides))
 
 
 class TrainConfig(Section):
@@ -183,11 +185,7 @@ TRAIN_PRESETS: dict[str, dict[str, Any]] = {
 
 
 def train_preset(name: str, **overrides: Any) -> TrainConfig:
-    if name not in TRAIN_PRESETS:
-        raise ConfigError(
-            f"unknown train preset '{name}': choose one of {', '.join(TRAIN_PRESETS)}"
-        )
-    return TrainConfig(**{**TRAIN_PRESETS[name], **overrides})
+    return TrainConfig(**_preset("train", TRAIN_PRESETS, name, overrides))
 
 
 class ConfigError(Exception):
