@@ -85,3 +85,15 @@ def test_evaluation_on_real_games(alfworld_tasks, tmp_path: Path) -> None:
         assert episode.won and episode.steps == len(env.expert() or [])
     report = evaluate(tasks, env, FakePolicy({"look": 9.0}), tmp_path, max_steps=3)
     assert report["overall"]["successes"] == 0 and report["overall"]["steps_all"] == 3
+
+
+def test_free_form_replies_are_mapped_to_admissible_commands_and_counted() -> None:
+    class Chatty(FakePolicy):
+        replies = iter(["Go to A.", "take key", "open the door please"])
+
+        def generate(self, state, max_new_tokens=None) -> str:
+            return next(self.replies)
+
+    episode = play(FakeEnv(), Chatty(), TASK, decode="generate")
+    assert episode.actions == ["go a", "take key", "open door"] and episode.won
+    assert episode.mapped == 2  # "take key" was already a command
