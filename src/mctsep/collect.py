@@ -84,12 +84,13 @@ def collect(
 
 def summarise(tree: Tree, margin: float, resumed: bool) -> TaskYield:
     s = tree.stats
+    found = len(success_trajectories(tree))
     return TaskYield(
         task=tree.task.id,
         task_type=tree.task.task_type,
         won=bool(s.get("won", 0.0)),
-        success_found=bool(success_trajectories(tree)),
-        trajectories=len(success_trajectories(tree)),
+        success_found=found > 0,
+        trajectories=found,
         pairs=len(preference_pairs(tree, margin)),
         env_steps=int(s.get("env_steps", 0)),
         policy_calls=int(s.get("policy_calls", 0)),
