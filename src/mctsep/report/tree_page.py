@@ -160,17 +160,10 @@ def _open_node(
     depth = int(node.get("depth", 0))
     visited = node.get("observation") is not None
     won, terminal = bool(node.get("won")), bool(node.get("terminal"))
-    classes = ["node"]
-    if i == 0:
-        classes.append("root")
-    if on_path:
-        classes.append("move")
-    if won:
-        classes.append("won")
-    elif terminal:
-        classes.append("lost")
-    if not visited:
-        classes.append("unvisited")
+    # One list of (holds, css class, tag) drives both the node's classes and its tags.
+    flags = [(on_path, "move", "played"), (won, "won", "won"),
+             (terminal and not won, "lost", "lost"), (not visited, "unvisited", "unvisited")]
+    classes = ["node", *(["root"] if i == 0 else []), *(c for f, c, _ in flags if f)]
     label = "(start)" if node.get("action") is None else node["action"]
     metrics = [f"N {node.get('visits', 0)}", f"Q {_f(node.get('q'))}",
                f"P {_f(node.get('prior'))}"]
@@ -179,17 +172,10 @@ def _open_node(
     if node.get("progress"):
         metrics.append(f"progress {_f(node.get('progress'))}")
     rollouts = node.get("rollouts") or []
-    tags = []
-    if on_path:
-        tags.append("<span class=\"tag move\">played</span>")
-    if won:
-        tags.append("<span class=\"tag won\">won</span>")
-    elif terminal:
-        tags.append("<span class=\"tag lost\">lost</span>")
+    tag_class = {"unvisited": "muted"}
+    tags = [f"<span class=\"tag {tag_class.get(c, c)}\">{t}</span>" for f, c, t in flags if f]
     if win_below:
         tags.append("<span class=\"tag won\">win below</span>")
-    if not visited:
-        tags.append("<span class=\"tag muted\">unvisited</span>")
     if rollouts:
         tags.append(f"<span class=\"tag muted\">{len(rollouts)} rollout"
                     f"{'s' if len(rollouts) != 1 else ''}</span>")
