@@ -6,19 +6,22 @@ Layout of an output folder::
     trajectories.jsonl      B: one line per successful trajectory {task, actions, source}
     sft.jsonl, dpo.jsonl    B and P as TRL rows (train.datasets)
     summary.json            per-task cost and yield
+    failures.json           tasks given up after a retry, with the reason (parallel runs only)
 
 Trees are the source of truth: the JSONL files are re-derived from all trees at the end, so an
 interrupted collection resumes by skipping tasks whose tree exists, and its rows are the same as
-an uninterrupted run's.
+an uninterrupted run's. Searches run in this process (``collect``) or on Ray workers
+(``mctsep.parallel``); either way only this module writes the folder.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from mctsep.atomic import write_json
 from mctsep.config import PolicyConfig, SearchConfig
@@ -48,6 +51,44 @@ class TaskYield:
     seconds: float
     nodes: int
     resumed: bool
+    attempts: int = 1  # searches started for this task (2: its first worker crashed or timed out)
+
+
+@dataclass(frozen=True, slots=True)
+class TaskFailure:
+    """A task given up after its retry; it has no tree, so a resumed collection tries it again."""
+
+    task: str
+    reason: str
+    attempts: int
+
+
+# Called once per finished search: the task, its tree, and how many attempts it took.
+Deliver = Callable[[Task, Tree, int], None]
+
+
+class Searcher(Protocol):
+    """Runs the searches of a collection: in this process, or spread over workers."""
+
+    def run(self, tasks: list[Task], deliver: Deliver) -> list[TaskFailure]: ...
+
+
+class InProcessSearcher:
+    """One environment and one policy in this process, one task after the other."""
+
+    def __init__(self, env: Env, policy: Policy, search: SearchConfig) -> None:
+        self.policy = policy
+        self.mcts = MCTS(env, policy, search)
+
+    def run(self, tasks: list[Task], deliver: Deliver) -> list[TaskFailure]:
+        for task in tasks:
+            # Each task starts on an empty prompt cache, as on a fresh worker, so a task's tree
+            # does not depend on which tasks the same process searched before it.
+            reset = getattr(self.policy, "reset_cache", None)
+            if reset is not None:
+                reset()
+            deliver(task, self.mcts.search(task), 1)
+        return []
 
 
 def collect(
@@ -59,30 +100,68 @@ def collect(
     out: Path,
     on_task: Callable[[TaskYield], None] | None = None,
 ) -> list[TaskYield]:
-    """Search every task (skipping those with a saved tree) and write B and P under ``out``."""
+    """Search every task in this process (skipping those with a saved tree); write B and P."""
+    return collect_with(InProcessSearcher(env, policy, search), tasks, search, policy_cfg, out,
+                        on_task)
+
+
+def collect_with(
+    searcher: Searcher,
+    tasks: Iterable[Task],
+    search: SearchConfig,
+    policy_cfg: PolicyConfig,
+    out: Path,
+    on_task: Callable[[TaskYield], None] | None = None,
+) -> list[TaskYield]:
+    """Like ``collect``, with the searches run by ``searcher``.
+
+    Only this function writes: a tree when its search finishes, the datasets and summary.json
+    (in task order, whatever order the searches finished in) at the end, and failures.json
+    when some task was given up. So a task is never written twice, and the rows of a parallel
+    collection are those of a sequential one.
+    """
+    tasks = list(tasks)
     (out / "trees").mkdir(parents=True, exist_ok=True)
-    mcts = MCTS(env, policy, search)
-    trees: list[Tree] = []
-    yields: list[TaskYield] = []
+    trees: dict[str, Tree] = {}
+    yields: dict[str, TaskYield] = {}
+
+    def record(task: Task, tree: Tree, resumed: bool, attempts: int) -> None:
+        trees[task.id] = tree
+        yields[task.id] = summarise(tree, search.pair_margin, resumed, attempts)
+        if on_task:
+            on_task(yields[task.id])
+
+    def deliver(task: Task, tree: Tree, attempts: int) -> None:
+        tree.save(out / "trees" / tree_name(task))
+        record(task, tree, False, attempts)
+
+    pending = []
     for task in tasks:
         path = out / "trees" / tree_name(task)
-        resumed = path.exists()
-        if resumed:
-            tree = Tree.load(path)
+        if path.exists():
+            record(task, Tree.load(path), True, 0)
         else:
-            tree = mcts.search(task)
-            tree.save(path)
-        trees.append(tree)
-        result = summarise(tree, search.pair_margin, resumed)
-        yields.append(result)
-        if on_task:
-            on_task(result)
-    write_datasets(trees, search, policy_cfg, out)
-    write_json(out / "summary.json", [asdict(y) for y in yields], indent=1)
-    return yields
+            pending.append(task)
+    failures = searcher.run(pending, deliver) if pending else []
+    done = [t for t in tasks if t.id in trees]
+    write_datasets([trees[t.id] for t in done], search, policy_cfg, out)
+    write_json(out / "summary.json", [asdict(yields[t.id]) for t in done], indent=1)
+    failed_path = out / "failures.json"
+    if failures:
+        write_json(failed_path, [asdict(f) for f in failures], indent=1)
+    elif failed_path.exists():
+        failed_path.unlink()  # an earlier run's failures, now searched
+    return [yields[t.id] for t in done]
 
 
-def summarise(tree: Tree, margin: float, resumed: bool) -> TaskYield:
+def read_failures(out: Path) -> list[TaskFailure]:
+    path = out / "failures.json"
+    if not path.exists():
+        return []
+    return [TaskFailure(**row) for row in json.loads(path.read_text())]
+
+
+def summarise(tree: Tree, margin: float, resumed: bool, attempts: int = 1) -> TaskYield:
     s = tree.stats
     found = len(success_trajectories(tree))
     return TaskYield(
@@ -97,6 +176,7 @@ def summarise(tree: Tree, margin: float, resumed: bool) -> TaskYield:
         seconds=float(s.get("seconds", 0.0)),
         nodes=len(tree.nodes),
         resumed=resumed,
+        attempts=attempts,
     )
 
 

@@ -224,6 +224,25 @@ class LoopConfig(Section):
     seed: int = 0
 
 
+class ParallelConfig(Section):
+    """Where the searches run: in this process (workers 1, no Ray), or on Ray workers."""
+
+    workers: int = Field(1, ge=1)  # Ray actors searching at once; 1 = in this process
+    # None: a local Ray started for the run; "auto" or "host:port": an existing cluster.
+    ray_address: str | None = None
+    # A task running longer than this on a worker is stopped, its worker replaced and the task
+    # retried once (None: no limit). A worker crash is handled the same way.
+    task_timeout: float | None = Field(None, gt=0)
+    # Torch threads per worker (None: the machine's cores split evenly between the workers).
+    threads_per_worker: int | None = Field(None, ge=1)
+    # GPUs reserved per worker: 1 = one policy per GPU; 0.5 = two workers share a GPU.
+    gpus_per_worker: float = Field(0.0, ge=0)
+
+    @property
+    def distributed(self) -> bool:
+        return self.workers > 1 or self.ray_address is not None
+
+
 class RunConfig(Section):
     """Everything ``mctsep run`` needs; saved as <run>/config.yaml and reloaded by --resume."""
 
@@ -232,3 +251,4 @@ class RunConfig(Section):
     search: SearchConfig = Field(default_factory=SearchConfig)
     train: TrainConfig = Field(default_factory=TrainConfig)
     loop: LoopConfig = Field(default_factory=LoopConfig)
+    parallel: ParallelConfig = Field(default_factory=ParallelConfig)

@@ -112,7 +112,7 @@ class Pipeline:
         write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
 
     def search(self, i: int) -> None:
-        from mctsep.collect import collect
+        from mctsep.collect import InProcessSearcher, Searcher, collect_with, read_failures
 
         out = self.layout.search(i)
         if (out / "summary.json").exists():
@@ -120,17 +120,29 @@ class Pipeline:
         loop = self.cfg.loop
         tasks = self.sample(self.source.tasks(loop.search_split), loop.search_tasks, f"s{i}")
         self.say(f"iteration {i}: MCTS on {len(tasks)} {loop.search_split} tasks")
-        policy = self._policy(self.layout.adapter(i - 1))
+        adapter = self.layout.adapter(i - 1)
+        parallel = self.cfg.parallel
+        if parallel.distributed:
+            from mctsep.parallel import RayPool, worker_spec
+
+            policy_cfg = self.cfg.policy.model_copy(update={"adapter": str(adapter)})
+            spec = worker_spec(self.cfg.env.name, self.cfg.env.max_steps, policy_cfg,
+                               self.cfg.search, self.cfg.env.data_path)
+            searcher: Searcher = RayPool(spec, parallel)
+        else:
+            searcher = InProcessSearcher(self.env, self._policy(adapter), self.cfg.search)
         job = self.bars.add_task(f"iter {i}: search", total=len(tasks)) if self.bars else None
-        yields = collect(
-            tasks, self.env, policy, self.cfg.search, self.cfg.policy, out,
+        yields = collect_with(
+            searcher, tasks, self.cfg.search, self.cfg.policy, out,
             on_task=(lambda _y: self.bars.advance(job)) if self.bars else None,
         )
-        del policy
+        del searcher
         gc.collect()
         b = sum(y.trajectories for y in yields)
         p = sum(y.pairs for y in yields)
         self.say(f"iteration {i}: |B| = {b}, |P| = {p}")
+        for f in read_failures(out):
+            self.say(f"iteration {i}: gave up {f.task} after {f.attempts} attempts: {f.reason}")
 
     def sft_on_b(self, i: int) -> None:
         from mctsep.train.sft import train_sft

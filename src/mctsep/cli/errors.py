@@ -9,8 +9,9 @@ def user_errors() -> tuple[type[Exception], ...]:
     from mctsep.envs.base import EnvError
 
     found: list[type[Exception]] = [EnvError, ConfigError]
+    from mctsep.parallel import ParallelError
     from mctsep.policy.base import PolicyError
     from mctsep.train.common import TrainError
 
-    found += [PolicyError, TrainError]
+    found += [PolicyError, TrainError, ParallelError]
     return tuple(found)

@@ -40,12 +40,26 @@ def run(
     expert_tasks: int | None = typer.Option(None, help="Expert walkthroughs for phase 1."),
     eval_split: str | None = typer.Option(None, help="Split evaluated after each stage."),
     eval_limit: int | None = typer.Option(None, help="Evaluate N tasks of it."),
+    workers: int | None = typer.Option(None, min=1, help="Ray workers for search (1: no Ray)."),
+    ray_address: str | None = typer.Option(
+        None, help="An existing Ray cluster ('auto' or host:port); default: a local Ray."
+    ),
+    task_timeout: float | None = typer.Option(
+        None, help="Seconds before a worker's search is stopped and retried once."
+    ),
+    gpus_per_worker: float | None = typer.Option(None, help="GPUs per search worker."),
 ) -> None:
-    """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each."""
+    """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
+
+    The parallel options also apply with --resume: where the searches run does not change
+    what they find, so a run started on a laptop can be continued on a cluster."""
+    scale = {"workers": workers, "ray_address": ray_address, "task_timeout": task_timeout,
+             "gpus_per_worker": gpus_per_worker}
     if resume is not None:
         from mctsep.loop import load_config
 
         cfg, root = load_config(resume), resume
+        _apply(cfg, {f"parallel.{k}": v for k, v in scale.items()})
     else:
         if out is None:
             raise ConfigError("give --out DIR for a new run, or --resume DIR to continue one")
@@ -54,17 +68,21 @@ def run(
         cfg = load_yaml(config, RunConfig) if config else RunConfig(
             search=search_preset(search), train=train_preset(train)
         )
-        overrides = {
+        _apply(cfg, {
             "env.name": env, "policy.model": model, "loop.iterations": iterations,
             "loop.search_tasks": search_tasks, "loop.expert_tasks": expert_tasks,
             "loop.eval_split": eval_split, "loop.eval_limit": eval_limit,
-        }
-        for key, value in overrides.items():
-            if value is not None:
-                section, name = key.split(".")
-                setattr(getattr(cfg, section), name, value)
+            **{f"parallel.{k}": v for k, v in scale.items()},
+        })
         root = out
     execute(cfg, root)
+
+
+def _apply(cfg: RunConfig, overrides: dict[str, object]) -> None:
+    for key, value in overrides.items():
+        if value is not None:
+            section, name = key.split(".")
+            setattr(getattr(cfg, section), name, value)
 
 
 def execute(cfg: RunConfig, root: Path) -> None:

@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from mctsep.cli.progress import task_progress
-from mctsep.config import ConfigError, PolicyConfig, search_preset
+from mctsep.config import ConfigError, ParallelConfig, PolicyConfig, search_preset
 from mctsep.envs.registry import ENV_NAMES, make_env, task_source
 
 console = Console()
@@ -32,9 +32,17 @@ def search(
     critic_threshold: float | None = typer.Option(None, help="Override: tau."),
     no_critic: bool = typer.Option(False, "--no-critic", help="Expand every leaf."),
     seed: int = typer.Option(0, help="Seed for sampled expansion."),
+    workers: int = typer.Option(1, min=1, help="Ray workers searching at once (1: no Ray)."),
+    ray_address: str | None = typer.Option(
+        None, help="An existing Ray cluster ('auto' or host:port); default: a local Ray."
+    ),
+    task_timeout: float | None = typer.Option(
+        None, help="Seconds before a worker's task is stopped and retried once."
+    ),
+    gpus_per_worker: float = typer.Option(0.0, help="GPUs per worker (1: one policy per GPU)."),
 ) -> None:
     """Run MCTS on tasks and write trees, B (sft.jsonl) and P (dpo.jsonl)."""
-    from mctsep.collect import collect
+    from mctsep.collect import InProcessSearcher, collect_with, read_failures
     from mctsep.policy.hf import HFPolicy
 
     overrides = {
@@ -52,14 +60,23 @@ def search(
     if not chosen:
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
     policy_cfg = PolicyConfig(model=model, adapter=adapter)
-    with console.status("loading the policy"):
-        policy = HFPolicy.from_config(policy_cfg)
-    game = make_env(env, max_steps=cfg.max_steps)
+    parallel = ParallelConfig(workers=workers, ray_address=ray_address,
+                              task_timeout=task_timeout, gpus_per_worker=gpus_per_worker)
+    if parallel.distributed:
+        from mctsep.parallel import RayPool, worker_spec
+
+        searcher = RayPool(worker_spec(env, cfg.max_steps, policy_cfg, cfg, data), parallel)
+    else:
+        with console.status("loading the policy"):
+            policy = HFPolicy.from_config(policy_cfg)
+        searcher = InProcessSearcher(make_env(env, max_steps=cfg.max_steps), policy, cfg)
+    where = f" on {workers} workers" if parallel.distributed else ""
     with task_progress(console) as bar:
-        job = bar.add_task(f"MCTS ({preset}) on {split}", total=len(chosen))
-        yields = collect(chosen, game, policy, cfg, policy_cfg, out,
-                         on_task=lambda _y: bar.advance(job))
+        job = bar.add_task(f"MCTS ({preset}) on {split}{where}", total=len(chosen))
+        yields = collect_with(searcher, chosen, cfg, policy_cfg, out,
+                              on_task=lambda _y: bar.advance(job))
     print_summary(yields)
+    print_failures(read_failures(out))
     console.print(f"trees, trajectories.jsonl, sft.jsonl, dpo.jsonl -> {out}", highlight=False)
 
 
@@ -71,7 +88,9 @@ def print_summary(yields) -> None:
         per_task.add_row(
             y.task.split("/")[-3] if y.task.count("/") >= 3 else y.task, y.task_type,
             "yes" if y.won else "no", str(y.trajectories), str(y.pairs), str(y.env_steps),
-            str(y.policy_calls), f"{y.seconds:.0f}" + (" (resumed)" if y.resumed else ""),
+            str(y.policy_calls),
+            f"{y.seconds:.0f}" + (" (resumed)" if y.resumed else "")
+            + (f" ({y.attempts} attempts)" if y.attempts > 1 else ""),
         )
     console.print(per_task)
     n = len(yields)
@@ -87,6 +106,12 @@ def print_summary(yields) -> None:
         str(sum(y.policy_calls for y in yields)), f"{secs / n:.1f}",
     )
     console.print(total)
+
+
+def print_failures(failures) -> None:
+    for f in failures:
+        console.print(f"[red]given up[/] {f.task} after {f.attempts} attempts: {f.reason} "
+                      "(search the folder again to retry it)", highlight=False)
 
 
 def verify(

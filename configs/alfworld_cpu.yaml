@@ -1,0 +1,36 @@
+# A CPU-sized MCTS-EP run on ALFWorld with SmolLM2-135M (issue #5's acceptance run):
+#   mctsep run --config configs/alfworld_cpu.yaml --out runs/alfworld_cpu
+# Sized for a 2-core machine in about an hour and a half: 160 expert walkthroughs, one
+# iteration of MCTS on 6 train tasks, evaluation on 18 valid_seen tasks (3 per type).
+env:
+  name: alfworld
+  max_steps: 30          # the paper evaluates at 50; 30 keeps a failing episode short on a CPU
+policy:
+  # Without the candidate list in the prompt, successive prompts extend each other, so a whole
+  # trajectory is one {"messages"} SFT row: every action trained in one forward (~15x cheaper
+  # per action than a row per step). Actions are still chosen among the admissible ones by prior.
+  list_candidates: false
+search:
+  simulations: 3         # the paper's budget ...
+  max_depth: 10
+  width: 3
+  max_steps: 15          # ... but 15 moves per episode instead of 50
+train:
+  learning_rate: 4.0e-4
+  dpo_learning_rate: 1.0e-4
+  lr_scheduler: cosine
+  warmup_ratio: 0.05
+  epochs: 1.0
+  grad_accum: 4
+  max_length: 2048
+  gradient_checkpointing: false
+loop:
+  iterations: 1
+  expert_split: train
+  expert_tasks: 160
+  search_split: train
+  search_tasks: 6
+  eval_split: valid_seen
+  eval_limit: 18
+  eval_sample: stratified
+  heldout_fraction: 0.34

@@ -1,0 +1,228 @@
+"""Search spread over Ray actors, on this machine or an existing Ray cluster.
+
+Search is embarrassingly parallel across tasks, so each actor owns what one task's search needs:
+an environment and a policy (on the CPU with ``threads`` torch threads, or one GPU per actor).
+The driver hands out tasks, collects trees as they finish and passes them to
+``collect.collect_with``, which alone writes the output folder. Faults: a worker that dies or
+runs past ``task_timeout`` is replaced and its task retried once, then given up with the reason.
+
+Ray is imported only here, and only when a collection asks for more than one worker (or a
+cluster address): ``--workers 1`` stays in this process without Ray.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+from mctsep.collect import Deliver, TaskFailure
+from mctsep.config import ParallelConfig, PolicyConfig, SearchConfig
+from mctsep.envs.base import Task
+from mctsep.search.tree import Tree
+
+# A task is retried once after its worker died or timed out; then it is given up.
+MAX_ATTEMPTS = 2
+# How often the driver wakes to check timeouts while no search finishes (seconds).
+POLL_SECONDS = 0.5
+
+
+class ParallelError(Exception):
+    """Ray missing, or a worker that cannot start; the message names the cause and the fix."""
+
+
+@dataclass(frozen=True)
+class WorkerSpec:
+    """Everything a worker needs to build its own environment and policy (picklable)."""
+
+    env: str
+    max_steps: int
+    policy: PolicyConfig
+    search: SearchConfig
+    data_path: str | None = None
+    threads: int = 1
+
+
+class SearchWorker:
+    """One Ray actor: an environment, a policy and an MCTS, searching one task per call."""
+
+    def __init__(self, spec: WorkerSpec) -> None:
+        import torch
+
+        from mctsep.envs.registry import make_env
+        from mctsep.policy.hf import HFPolicy
+        from mctsep.search.mcts import MCTS
+
+        torch.set_num_threads(spec.threads)
+        if spec.data_path:
+            os.environ["ALFWORLD_DATA"] = spec.data_path
+        self.policy = HFPolicy.from_config(spec.policy)
+        self.mcts = MCTS(make_env(spec.env, max_steps=spec.max_steps), self.policy, spec.search)
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def search(self, task: dict[str, Any]) -> dict[str, Any]:
+        from mctsep.collect import resolve_task
+
+        self.policy.reset_cache()  # as the in-process searcher does before every task
+        return self.mcts.search(resolve_task(task)).to_json()
+
+
+def init_ray(address: str | None = None) -> None:
+    """Connect to the cluster at ``address``, or start a local Ray (no dashboard, quiet)."""
+    import ray
+
+    # Ray starts workers at nice 15, for background work. Here the workers are the job: at nice
+    # 15 next to any busy process they starve (an actor took 140 s to load a tiny model beside
+    # two busy processes on 2 cores, against 6 s at nice 0). Set it before Ray starts.
+    os.environ.setdefault("RAY_worker_niceness", "0")
+    args: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                            "logging_level": "ERROR"}
+    if address:
+        args["address"] = address
+    ray.init(**args)
+
+
+@dataclass
+class _Worker:
+    actor: Any
+    pid: int
+
+
+class RayPool:
+    """A ``collect.Searcher`` over ``cfg.workers`` Ray actors.
+
+    ``on_start(task, pid)`` is called when a task is handed to the worker process ``pid``
+    (progress displays; the fault test uses it to kill that process mid-task).
+    """
+
+    def __init__(
+        self,
+        spec: WorkerSpec,
+        cfg: ParallelConfig,
+        on_start: Callable[[Task, int], None] | None = None,
+    ) -> None:
+        self.spec = spec
+        self.cfg = cfg
+        self.on_start = on_start
+        self.startup_seconds = 0.0  # Ray start and first policy loads, of the last run()
+
+    def run(self, tasks: list[Task], deliver: Deliver) -> list[TaskFailure]:
+        try:
+            import ray
+        except ImportError as exc:
+            raise ParallelError(
+                "--workers > 1 needs Ray: pip install 'mctsep[ray]' (or use --workers 1)"
+            ) from exc
+        if not self.cfg.ray_address:
+            # Same file system as the workers: a bad model path fails here, in one line,
+            # rather than as a worker that dies while starting.
+            from mctsep.policy.loading import resolve_model_path
+
+            resolve_model_path(self.spec.policy.model)
+
+        begin = time.perf_counter()
+        started_ray = not ray.is_initialized()
+        if started_ray:
+            init_ray(self.cfg.ray_address)
+        workers: list[_Worker] = []
+        try:
+            return self._run(ray, tasks, deliver, workers, begin)
+        finally:
+            for w in workers:
+                ray.kill(w.actor, no_restart=True)
+            if started_ray:
+                ray.shutdown()
+
+    def _threads(self, ray: Any) -> int:
+        if self.cfg.threads_per_worker:
+            return self.cfg.threads_per_worker
+        cpus = int(ray.cluster_resources().get("CPU", os.cpu_count() or 1))
+        return max(1, cpus // self.cfg.workers)
+
+    def _run(self, ray: Any, tasks: list[Task], deliver: Deliver, workers: list[_Worker],
+             begin: float) -> list[TaskFailure]:
+        from ray.exceptions import GetTimeoutError, RayActorError, RayTaskError
+
+        threads = self._threads(ray)
+        spec = replace(self.spec, threads=threads)
+        remote = ray.remote(SearchWorker).options(
+            num_cpus=threads, num_gpus=self.cfg.gpus_per_worker, max_restarts=0
+        )
+
+        def spawn(n: int = 1) -> list[_Worker]:
+            actors = [remote.remote(spec) for _ in range(n)]  # they start side by side
+            try:
+                pids = ray.get([a.pid.remote() for a in actors])
+            except RayActorError as exc:
+                raise ParallelError(f"a search worker failed to start: {_first_line(exc)}") from exc
+            started = [_Worker(a, pid) for a, pid in zip(actors, pids, strict=True)]
+            workers.extend(started)
+            return started
+
+        def retire(worker: _Worker) -> None:
+            workers.remove(worker)
+            ray.kill(worker.actor, no_restart=True)
+
+        queue = deque(tasks)
+        attempts: dict[str, int] = {}
+        failures: list[TaskFailure] = []
+        idle = spawn(min(self.cfg.workers, len(tasks)))
+        self.startup_seconds = time.perf_counter() - begin
+        running: dict[Any, tuple[_Worker, Task, float]] = {}
+
+        def give_back(task: Task, reason: str) -> None:
+            if attempts[task.id] < MAX_ATTEMPTS:
+                queue.appendleft(task)
+            else:
+                failures.append(TaskFailure(task.id, reason, attempts[task.id]))
+
+        while queue or running:
+            while idle and queue:
+                worker, task = idle.pop(), queue.popleft()
+                attempts[task.id] = attempts.get(task.id, 0) + 1
+                running[worker.actor.search.remote(asdict(task))] = (worker, task,
+                                                                     time.monotonic())
+                if self.on_start:
+                    self.on_start(task, worker.pid)
+            done, _ = ray.wait(list(running), num_returns=1, timeout=POLL_SECONDS)
+            for ref in done:
+                worker, task, _ = running.pop(ref)
+                try:
+                    tree = Tree.from_json(ray.get(ref))
+                except RayActorError as exc:
+                    retire(worker)
+                    idle.extend(spawn())
+                    give_back(task, f"worker process died ({type(exc).__name__})")
+                    continue
+                except (RayTaskError, GetTimeoutError) as exc:
+                    idle.append(worker)  # the search raised; the worker itself is fine
+                    give_back(task, f"search raised: {_first_line(exc)}")
+                    continue
+                idle.append(worker)
+                deliver(task, tree, attempts[task.id])
+            if self.cfg.task_timeout is not None:
+                now = time.monotonic()
+                for ref, (worker, task, start) in list(running.items()):
+                    if now - start > self.cfg.task_timeout:
+                        del running[ref]
+                        retire(worker)
+                        idle.extend(spawn())
+                        give_back(task, f"timed out after {self.cfg.task_timeout:g} s")
+        return failures
+
+
+def _first_line(exc: BaseException) -> str:
+    cause = getattr(exc, "cause", None) or exc
+    text = str(cause).strip().splitlines()
+    return text[-1] if text else type(cause).__name__
+
+
+def worker_spec(env: str, max_steps: int, policy: PolicyConfig, search: SearchConfig,
+                data_path: Any = None) -> WorkerSpec:
+    root = data_path or os.environ.get("ALFWORLD_DATA")
+    return WorkerSpec(env, max_steps, policy, search, str(root) if root else None)

@@ -1,0 +1,149 @@
+"""Search on Ray workers: the same trees and rows as in-process search, a worker killed mid-task,
+and tasks that time out (given up with the reason, searched again on resume).
+
+Real parts throughout: a local Ray, the ALFWorld engine on generated games, a tiny HF model."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+from pathlib import Path
+
+import pytest
+
+from mctsep.collect import collect, collect_with, read_failures, tree_name
+from mctsep.config import ParallelConfig, PolicyConfig, search_preset
+from mctsep.envs.alfworld import AlfworldEnv
+from mctsep.envs.base import Task
+from mctsep.envs.generated import GeneratedTasks
+from mctsep.parallel import RayPool, init_ray, worker_spec
+from mctsep.policy.hf import HFPolicy
+
+pytestmark = pytest.mark.slow
+
+# Without the critic gate and with a high c_puct, the tiny random model's trees on these games
+# hold partial rewards, so their P is not empty (checked below).
+SEARCH = search_preset("tiny", max_steps=8, max_depth=4, simulations=4, width=3, c_puct=5.0,
+                       use_critic=False)
+
+
+@pytest.fixture(scope="module")
+def tasks() -> list[Task]:
+    train = GeneratedTasks().tasks("train")
+    return [train[i] for i in (1, 3, 10, 0)]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    """One local Ray for the module (RayPool leaves a Ray it did not start running)."""
+    import ray
+
+    init_ray()
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def policy_cfg(base_model: Path) -> PolicyConfig:
+    return PolicyConfig(model=str(base_model))
+
+
+@pytest.fixture(scope="module")
+def sequential(tasks, policy_cfg, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sequential")
+    policy = HFPolicy.from_config(policy_cfg)
+    collect(tasks, AlfworldEnv(max_steps=SEARCH.max_steps), policy, SEARCH, policy_cfg, out)
+    return out
+
+
+def pool(policy_cfg: PolicyConfig, **parallel) -> RayPool:
+    spec = worker_spec("generated", SEARCH.max_steps, policy_cfg, SEARCH)
+    return RayPool(spec, ParallelConfig(threads_per_worker=1, **parallel))
+
+
+def trees(out: Path) -> dict[str, dict]:
+    found = {}
+    for path in sorted((out / "trees").iterdir()):
+        data = json.loads(path.read_text())
+        data["stats"].pop("seconds")
+        data["task"].pop("source")  # the worker's path to the same game
+        found[path.name] = data
+    return found
+
+
+def rows(out: Path, name: str) -> list[str]:
+    return sorted((out / name).read_text().splitlines())
+
+
+def test_two_workers_write_what_one_process_writes(tasks, policy_cfg, sequential, tmp_path):
+    yields = collect_with(pool(policy_cfg, workers=2), tasks, SEARCH, policy_cfg, tmp_path)
+    assert [y.task for y in yields] == [t.id for t in tasks]  # task order, not finish order
+    assert trees(tmp_path) == trees(sequential)
+    searched = trees(sequential).values()
+    assert sum(len(t["nodes"]) for t in searched) > 4 * len(tasks)  # real trees, not roots
+    for name in ("sft.jsonl", "dpo.jsonl", "trajectories.jsonl"):
+        assert rows(tmp_path, name) == rows(sequential, name)
+    assert rows(sequential, "dpo.jsonl")  # the comparison covers preference rows
+    assert not (tmp_path / "failures.json").exists()
+
+
+def test_a_worker_killed_mid_task_is_replaced_and_its_task_retried(
+    tasks, policy_cfg, sequential, tmp_path
+):
+    killed: list[int] = []
+
+    def kill_first(task: Task, pid: int) -> None:
+        if not killed:
+            killed.append(pid)
+            threading.Timer(0.3, os.kill, (pid, signal.SIGKILL)).start()
+
+    searcher = pool(policy_cfg, workers=2)
+    searcher.on_start = kill_first
+    yields = collect_with(searcher, tasks, SEARCH, policy_cfg, tmp_path)
+    assert killed
+    assert len(yields) == len(tasks) and max(y.attempts for y in yields) == 2
+    for name in ("sft.jsonl", "dpo.jsonl"):
+        assert rows(tmp_path, name) == rows(sequential, name)  # every row, each once
+    assert trees(tmp_path) == trees(sequential)
+
+
+def test_timed_out_tasks_are_given_up_with_the_reason_then_resumed(
+    tasks, policy_cfg, sequential, tmp_path
+):
+    task = tasks[0]
+    slow = pool(policy_cfg, workers=2, task_timeout=0.05)
+    assert collect_with(slow, [task], SEARCH, policy_cfg, tmp_path) == []
+    (failure,) = read_failures(tmp_path)
+    assert (failure.task, failure.attempts) == (task.id, 2)
+    assert failure.reason == "timed out after 0.05 s"
+    assert not list((tmp_path / "trees").iterdir())
+    assert (tmp_path / "sft.jsonl").read_text() == ""
+
+    (y,) = collect_with(pool(policy_cfg, workers=2), [task], SEARCH, policy_cfg, tmp_path)
+    assert y.task == task.id and not y.resumed
+    assert not (tmp_path / "failures.json").exists()
+    name = tree_name(task)
+    assert trees(tmp_path)[name] == trees(sequential)[name]
+
+
+def test_search_command_with_two_workers(base_model: Path, tmp_path: Path, capsys) -> None:
+    from mctsep.cli.app import main
+
+    args = ["search", "--env", "generated", "--split", "train", "--tasks", "2", "--preset",
+            "tiny", "--model", str(base_model), "--workers", "2", "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "on 2 workers" in out and "search summary" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert [row["task"] for row in summary] == ["generated/train/0", "generated/train/1"]
+
+
+def test_a_worker_that_cannot_start_is_one_clear_error(policy_cfg, tasks, tmp_path) -> None:
+    from mctsep.parallel import ParallelError
+
+    broken = policy_cfg.model_copy(update={"adapter": str(tmp_path / "no-such-adapter")})
+    with pytest.raises(ParallelError, match="failed to start: .*no-such-adapter"):
+        collect_with(pool(broken, workers=2), tasks[:1], SEARCH, broken, tmp_path / "out")
+    assert not (tmp_path / "out" / "summary.json").exists()
