@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import threading
 from pathlib import Path
@@ -147,3 +148,30 @@ def test_a_worker_that_cannot_start_is_one_clear_error(policy_cfg, tasks, tmp_pa
     with pytest.raises(ParallelError, match="failed to start: .*no-such-adapter"):
         collect_with(pool(broken, workers=2), tasks[:1], SEARCH, broken, tmp_path / "out")
     assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_run_searches_on_workers_with_the_stage_adapter(base_model: Path, tmp_path: Path) -> None:
+    """`mctsep run --workers 2`: the search stage gives the workers the previous stage's adapter
+    and writes what the in-process stage writes."""
+    from mctsep.config import EnvConfig, LoopConfig, RunConfig
+    from mctsep.layout import RunLayout
+    from mctsep.loop import Pipeline
+    from tests.train.conftest import tiny_config
+
+    cfg = RunConfig(
+        env=EnvConfig(name="generated", max_steps=SEARCH.max_steps),
+        policy=PolicyConfig(model=str(base_model)), search=SEARCH,
+        train=tiny_config(max_steps=2), loop=LoopConfig(expert_tasks=4, search_tasks=2),
+    )
+    one, many = tmp_path / "one", tmp_path / "many"
+    Pipeline(cfg, one).expert_sft()
+    RunLayout(many).iteration(0).mkdir(parents=True)
+    shutil.copytree(RunLayout(one).adapter(0), RunLayout(many).adapter(0))
+    Pipeline(cfg, one).search(1)
+    said: list[str] = []
+    spread = cfg.model_copy(update={"parallel": ParallelConfig(workers=2, threads_per_worker=1)})
+    Pipeline(spread, many, say=said.append).search(1)
+    assert any("MCTS on 2" in m for m in said)
+    a, b = RunLayout(one).search(1), RunLayout(many).search(1)
+    assert trees(a) == trees(b) and len(trees(a)) == 2
+    assert rows(a, "dpo.jsonl") == rows(b, "dpo.jsonl")

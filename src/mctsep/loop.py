@@ -107,7 +107,7 @@ class Pipeline:
             trajectories = expert_trajectories(self.env, tasks, self.cfg.search.exclude_actions)
             write_jsonl(rows_path, sft_rows(trajectories, self.cfg.policy))
         rows = read_jsonl(rows_path)
-        self.say(f"phase 1: SFT on {len(rows)} expert steps")
+        self.say(f"phase 1: SFT on {len(rows)} expert rows")
         result = train_sft(self.base_model, rows, out, self.cfg.train, adapter=None)
         write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
 

@@ -48,13 +48,16 @@ def run(
         None, help="Seconds before a worker's search is stopped and retried once."
     ),
     gpus_per_worker: float | None = typer.Option(None, help="GPUs per search worker."),
+    threads_per_worker: int | None = typer.Option(
+        None, min=1, help="Torch threads per search worker (default: the cores split evenly)."
+    ),
 ) -> None:
     """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
 
     The parallel options also apply with --resume: where the searches run does not change
     what they find, so a run started on a laptop can be continued on a cluster."""
     scale = {"workers": workers, "ray_address": ray_address, "task_timeout": task_timeout,
-             "gpus_per_worker": gpus_per_worker}
+             "gpus_per_worker": gpus_per_worker, "threads_per_worker": threads_per_worker}
     if resume is not None:
         from mctsep.loop import load_config
 

@@ -40,6 +40,9 @@ def search(
         None, help="Seconds before a worker's task is stopped and retried once."
     ),
     gpus_per_worker: float = typer.Option(0.0, help="GPUs per worker (1: one policy per GPU)."),
+    threads_per_worker: int | None = typer.Option(
+        None, min=1, help="Torch threads per worker (default: the cores split evenly)."
+    ),
 ) -> None:
     """Run MCTS on tasks and write trees, B (sft.jsonl) and P (dpo.jsonl)."""
     from mctsep.collect import InProcessSearcher, collect_with, read_failures
@@ -61,7 +64,8 @@ def search(
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
     policy_cfg = PolicyConfig(model=model, adapter=adapter)
     parallel = ParallelConfig(workers=workers, ray_address=ray_address,
-                              task_timeout=task_timeout, gpus_per_worker=gpus_per_worker)
+                              task_timeout=task_timeout, gpus_per_worker=gpus_per_worker,
+                              threads_per_worker=threads_per_worker)
     if parallel.distributed:
         from mctsep.parallel import RayPool, worker_spec
 
