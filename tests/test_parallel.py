@@ -98,7 +98,8 @@ def test_a_worker_killed_mid_task_is_replaced_and_its_task_retried(
     def kill_first(task: Task, pid: int) -> None:
         if not killed:
             killed.append(pid)
-            threading.Timer(0.3, os.kill, (pid, signal.SIGKILL)).start()
+            # 0.1 s in: the worker is loading the game or searching (a task takes ~1 s)
+            threading.Timer(0.1, os.kill, (pid, signal.SIGKILL)).start()
 
     searcher = pool(policy_cfg, workers=2)
     searcher.on_start = kill_first
