@@ -5,8 +5,13 @@
 The same tasks (generated games, test split) and the default model in both modes. 1 worker is
 today's in-process path with every core's torch threads; N workers are Ray actors with the
 cores split evenly between them. The clock runs from the call to the last tree, so the N-worker
-column pays for starting Ray and loading N policies (shown on its own line too). The trees of
-both modes must be equal (checked): parallel search changes the speed, not the result.
+column pays for starting Ray and loading N policies (shown in its own column too).
+
+The trees' decisions (actions, visit counts, children) are compared too. Bit-equal trees are
+only guaranteed at equal thread counts (the test suite checks 2 workers against 1 process, one
+thread each): with 2 threads against 1, torch sums in another order and SmolLM2's priors move in
+the 7th digit (0.4078994 vs 0.4078993, measured), which can flip a near-tie between two
+candidates or the critic's threshold, after which two trees diverge.
 """
 
 from __future__ import annotations
@@ -31,40 +36,53 @@ from mctsep.policy.hf import HFPolicy
 
 
 def trees(out: Path) -> list[list]:
-    return [json.loads(p.read_text())["nodes"] for p in sorted((out / "trees").iterdir())]
+    """Each tree's decisions: every node's action, visit count and children (not the floats)."""
+    return [
+        [(n["action"], n["visits"], n["children"]) for n in json.loads(p.read_text())["nodes"]]
+        for p in sorted((out / "trees").iterdir())
+    ]
+
+
+def in_process(tasks, cfg, policy_cfg, out: Path, threads: int) -> dict[str, float]:
+    torch.set_num_threads(threads)
+    start = time.perf_counter()
+    policy = HFPolicy.from_config(policy_cfg)
+    searcher = InProcessSearcher(AlfworldEnv(max_steps=cfg.max_steps), policy, cfg)
+    collect_with(searcher, tasks, cfg, policy_cfg, out)
+    return {"seconds": time.perf_counter() - start, "startup": 0.0, "threads": threads}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", type=int, default=6)
+    parser.add_argument("--tasks", type=int, default=8)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--preset", default="paper")
-    parser.add_argument("--max-steps", type=int, default=4, help="moves per episode")
+    parser.add_argument("--max-steps", type=int, default=6, help="moves per episode")
     args = parser.parse_args()
     cfg = search_preset(args.preset, max_steps=args.max_steps)
     policy_cfg = PolicyConfig()
     tasks = GeneratedTasks().tasks("test")[: args.tasks]
     console = Console()
     cores = os.cpu_count() or 1
-    results: dict[str, dict[str, float]] = {}
+    rows: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         one, many = Path(tmp) / "one", Path(tmp) / "many"
-        torch.set_num_threads(cores)
         with console.status(f"1 worker, {cores} torch threads"):
-            start = time.perf_counter()
-            policy = HFPolicy.from_config(policy_cfg)
-            searcher = InProcessSearcher(AlfworldEnv(max_steps=cfg.max_steps), policy, cfg)
-            collect_with(searcher, tasks, cfg, policy_cfg, one)
-            results["1"] = {"seconds": time.perf_counter() - start, "startup": 0.0}
-        del policy, searcher
+            rows["1"] = in_process(tasks, cfg, policy_cfg, one, cores)
+        if cores > 1:
+            # The scaling of one process with its threads: how much of the machine the
+            # in-process path already uses, i.e. what parallel workers can still add.
+            with console.status("1 worker, 1 torch thread"):
+                rows["1 (1 thread)"] = in_process(tasks, cfg, policy_cfg, Path(tmp) / "t1", 1)
         parallel = ParallelConfig(workers=args.workers)
         pool = RayPool(worker_spec("generated", cfg.max_steps, policy_cfg, cfg), parallel)
         with console.status(f"{args.workers} Ray workers"):
             start = time.perf_counter()
             collect_with(pool, tasks, cfg, policy_cfg, many)
-            results[str(args.workers)] = {"seconds": time.perf_counter() - start,
-                                          "startup": pool.startup_seconds}
-        same = trees(one) == trees(many)
+            rows[str(args.workers)] = {"seconds": time.perf_counter() - start,
+                                       "startup": pool.startup_seconds,
+                                       "threads": max(1, cores // args.workers)}
+        same = sum(a == b for a, b in zip(trees(one), trees(many), strict=True))
     n = len(tasks)
     table = Table(title=f"MCTS ({args.preset}, {args.max_steps} moves) on {n} generated games, "
                         f"SmolLM2-135M, {cores} cores")
@@ -73,15 +91,15 @@ def main() -> None:
     table.add_column("wall s", justify="right")
     table.add_column("of which Ray start + policy loads", justify="right")
     table.add_column("tasks / min", justify="right")
-    table.add_column("speed-up", justify="right")
-    base = n / results["1"]["seconds"] * 60
-    for workers, r in results.items():
+    table.add_column("vs 1 worker", justify="right")
+    base = n / rows["1"]["seconds"] * 60
+    for name, r in rows.items():
         rate = n / r["seconds"] * 60
-        threads = cores if workers == "1" else max(1, cores // int(workers))
-        table.add_row(workers, str(threads), f"{r['seconds']:.0f}", f"{r['startup']:.0f}",
-                      f"{rate:.2f}", f"{rate / base:.2f}x")
+        table.add_row(name.split(" ")[0], str(int(r["threads"])), f"{r['seconds']:.0f}",
+                      f"{r['startup']:.0f}", f"{rate:.2f}", f"{rate / base:.2f}x")
     console.print(table)
-    console.print(f"identical trees in both modes: {'yes' if same else 'NO'}")
+    console.print(f"same search decisions in both modes: {same} / {n} trees (thread counts "
+                  "differ: see the module docstring)", highlight=False)
 
 
 if __name__ == "__main__":
