@@ -176,3 +176,15 @@ def test_run_searches_on_workers_with_the_stage_adapter(base_model: Path, tmp_pa
     a, b = RunLayout(one).search(1), RunLayout(many).search(1)
     assert trees(a) == trees(b) and len(trees(a)) == 2
     assert rows(a, "dpo.jsonl") == rows(b, "dpo.jsonl")
+
+
+def test_search_command_reports_tasks_given_up(base_model: Path, tmp_path: Path, capsys) -> None:
+    from mctsep.cli.app import main
+
+    args = ["search", "--env", "generated", "--split", "train", "--tasks", "1", "--preset",
+            "tiny", "--model", str(base_model), "--workers", "2", "--task-timeout", "0.05",
+            "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "no task finished its search" in out
+    assert "given up generated/train/0 after 2 attempts: timed out after 0.05 s" in out

@@ -98,6 +98,9 @@ def print_summary(yields) -> None:
         )
     console.print(per_task)
     n = len(yields)
+    if n == 0:
+        console.print("no task finished its search", highlight=False)
+        return
     secs = sum(y.seconds for y in yields)
     total = Table(title="search summary")
     for col in ("tasks", "success found", "|B|", "|P|", "|B| / task", "|P| / task",
