@@ -26,7 +26,8 @@ from mctsep.search.tree import Tree
 
 # A task is retried once after its worker died or timed out; then it is given up.
 MAX_ATTEMPTS = 2
-# How often the driver wakes to check timeouts while no search finishes (seconds).
+# How often the driver wakes while no search finishes (seconds); with a task timeout it also
+# wakes at the nearest deadline, so a task is stopped on time even if it would finish soon after.
 POLL_SECONDS = 0.5
 
 
@@ -144,6 +145,13 @@ class RayPool:
         cpus = int(ray.cluster_resources().get("CPU", os.cpu_count() or 1))
         return max(1, cpus // self.cfg.workers)
 
+    def _wait(self, running: dict[Any, tuple[_Worker, Task, float]]) -> float:
+        """Seconds to wait for a result: until the next poll, or the nearest task deadline."""
+        if self.cfg.task_timeout is None or not running:
+            return POLL_SECONDS
+        nearest = min(start for _, _, start in running.values()) + self.cfg.task_timeout
+        return max(0.0, min(POLL_SECONDS, nearest - time.monotonic()))
+
     def _run(self, ray: Any, tasks: list[Task], deliver: Deliver, workers: list[_Worker],
              begin: float) -> list[TaskFailure]:
         from ray.exceptions import GetTimeoutError, RayActorError, RayTaskError
@@ -189,7 +197,7 @@ class RayPool:
                                                                      time.monotonic())
                 if self.on_start:
                     self.on_start(task, worker.pid)
-            done, _ = ray.wait(list(running), num_returns=1, timeout=POLL_SECONDS)
+            done, _ = ray.wait(list(running), num_returns=1, timeout=self._wait(running))
             for ref in done:
                 worker, task, _ = running.pop(ref)
                 try:
