@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from mctsep.atomic import write_json
-from mctsep.config import PolicyConfig, SearchConfig
+from mctsep.config import ParallelConfig, PolicyConfig, SearchConfig
 from mctsep.envs.alfworld import GENERATED_PREFIX
 from mctsep.envs.base import Env, Task
 from mctsep.policy.base import Policy
@@ -89,6 +89,25 @@ class InProcessSearcher:
                 reset()
             deliver(task, self.mcts.search(task), 1)
         return []
+
+
+def make_searcher(
+    parallel: ParallelConfig,
+    env: str,
+    max_steps: int,
+    policy_cfg: PolicyConfig,
+    search: SearchConfig,
+    local: Callable[[], tuple[Env, Policy]],
+    data_path: str | Path | None = None,
+) -> Searcher:
+    """Ray workers when ``parallel`` asks for them (each builds its own env and policy from
+    ``policy_cfg``), else this process, whose env and policy ``local()`` builds only then."""
+    if parallel.distributed:
+        from mctsep.parallel import RayPool, worker_spec
+
+        return RayPool(worker_spec(env, max_steps, policy_cfg, search, data_path), parallel)
+    game, policy = local()
+    return InProcessSearcher(game, policy, search)
 
 
 def collect(

@@ -112,7 +112,7 @@ class Pipeline:
         write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
 
     def search(self, i: int) -> None:
-        from mctsep.collect import InProcessSearcher, Searcher, collect_with, read_failures
+        from mctsep.collect import collect_with, make_searcher, read_failures
 
         out = self.layout.search(i)
         if (out / "summary.json").exists():
@@ -121,16 +121,12 @@ class Pipeline:
         tasks = self.sample(self.source.tasks(loop.search_split), loop.search_tasks, f"s{i}")
         self.say(f"iteration {i}: MCTS on {len(tasks)} {loop.search_split} tasks")
         adapter = self.layout.adapter(i - 1)
-        parallel = self.cfg.parallel
-        if parallel.distributed:
-            from mctsep.parallel import RayPool, worker_spec
-
-            policy_cfg = self.cfg.policy.model_copy(update={"adapter": str(adapter)})
-            spec = worker_spec(self.cfg.env.name, self.cfg.env.max_steps, policy_cfg,
-                               self.cfg.search, self.cfg.env.data_path)
-            searcher: Searcher = RayPool(spec, parallel)
-        else:
-            searcher = InProcessSearcher(self.env, self._policy(adapter), self.cfg.search)
+        cfg = self.cfg
+        searcher = make_searcher(
+            cfg.parallel, cfg.env.name, cfg.env.max_steps,
+            cfg.policy.model_copy(update={"adapter": str(adapter)}), cfg.search,
+            local=lambda: (self.env, self._policy(adapter)), data_path=cfg.env.data_path,
+        )
         job = self.bars.add_task(f"iter {i}: search", total=len(tasks)) if self.bars else None
         yields = collect_with(
             searcher, tasks, self.cfg.search, self.cfg.policy, out,

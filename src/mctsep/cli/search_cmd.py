@@ -45,7 +45,7 @@ def search(
     ),
 ) -> None:
     """Run MCTS on tasks and write trees, B (sft.jsonl) and P (dpo.jsonl)."""
-    from mctsep.collect import InProcessSearcher, collect_with, read_failures
+    from mctsep.collect import collect_with, make_searcher, read_failures
     from mctsep.policy.hf import HFPolicy
 
     overrides = {
@@ -66,14 +66,12 @@ def search(
     parallel = ParallelConfig(workers=workers, ray_address=ray_address,
                               task_timeout=task_timeout, gpus_per_worker=gpus_per_worker,
                               threads_per_worker=threads_per_worker)
-    if parallel.distributed:
-        from mctsep.parallel import RayPool, worker_spec
 
-        searcher = RayPool(worker_spec(env, cfg.max_steps, policy_cfg, cfg, data), parallel)
-    else:
+    def local():
         with console.status("loading the policy"):
-            policy = HFPolicy.from_config(policy_cfg)
-        searcher = InProcessSearcher(make_env(env, max_steps=cfg.max_steps), policy, cfg)
+            return make_env(env, max_steps=cfg.max_steps), HFPolicy.from_config(policy_cfg)
+
+    searcher = make_searcher(parallel, env, cfg.max_steps, policy_cfg, cfg, local, data)
     where = f" on {workers} workers" if parallel.distributed else ""
     with task_progress(console) as bar:
         job = bar.add_task(f"MCTS ({preset}) on {split}{where}", total=len(chosen))
