@@ -6,7 +6,8 @@ The trajectory: a Pick-2&Place game of valid_seen (the longest expert plans), wa
 ``--steps`` steps; when the expert plan is shorter, it is preceded by exploration (going to,
 opening and closing receptacles the plan does not use), so the plan still solves the game and
 every step has the game's real 20-40 admissible commands. At every step the default model
-(SmolLM2-135M-Instruct, float32, CPU) scores all admissible commands:
+(SmolLM2-135M-Instruct, float32, CPU; the default path also in bfloat16) scores all admissible
+commands:
 
     naive          one full forward per candidate over prompt + candidate, no cache. Measured on
                    every ``--naive-every``-th step for ``--naive-candidates`` candidates and scaled
@@ -129,6 +130,15 @@ def run_policy(
     return seconds, prefilled, scored, diff
 
 
+def same_choices(a: HFPolicy, b: HFPolicy, records: list[Record]) -> int:
+    """Steps where both policies rank the same candidate first."""
+    def best(policy: HFPolicy, record: Record) -> int:
+        scores = policy.scores(record.state, record.candidates)
+        return max(range(len(scores)), key=scores.__getitem__)
+
+    return sum(best(a, record) == best(b, record) for record in records)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="valid_seen")
@@ -180,13 +190,28 @@ def main() -> None:
         _, prefilled, scored, diff = runs[0]
         rows.append(Row(name, seconds, prefilled, scored, diff))
 
+    # The default path again in bfloat16: on a CPU with AMX (or a GPU) the matmuls run in bf16
+    # hardware; max |d score| is then measured against the float32 naive scores.
+    with console.status("loading the default model in bfloat16"):
+        half = load_model(dtype="bfloat16")
+    def bf16() -> HFPolicy:  # a fresh one per run: the prefix cache lives in the policy
+        return HFPolicy(half.model, half.tokenizer, scoring="packed")
+
+    bf16().scores(records[0].state, records[0].candidates)  # first-call allocations
+    with console.status("incremental, packed, bfloat16"):
+        runs = [run_policy(bf16(), records, True, reference) for _ in range(2)]
+    seconds = [min(pair) for pair in zip(runs[0][0], runs[1][0], strict=True)]
+    rows.append(Row("incremental, packed, bfloat16", seconds, runs[0][1], runs[0][2], runs[0][3]))
+    agree = same_choices(policy("packed"), bf16(), records)
+
     naive_steps = sorted(reference)  # ratios vs naive compare the same steps
     naive_median = statistics.median(rows[0].seconds)
     shared = {r.name.split(", ")[1].split(" ")[0]: statistics.median(r.seconds) for r in rows[1:3]}
     prompt_lens = [len(warm.renderer.prompt_ids(r.state, r.candidates)) for r in records]
     table = Table(
         title=(
-            f"Policy scoring, SmolLM2-135M fp32 CPU ({torch.get_num_threads()} threads): "
+            f"Policy scoring, SmolLM2-135M CPU ({torch.get_num_threads()} threads; fp32 "
+            "unless named): "
             f"{len(records)} ALFWorld steps, {min(len(r.candidates) for r in records)}-"
             f"{max(len(r.candidates) for r in records)} candidates, prompts "
             f"{min(prompt_lens)}-{max(prompt_lens)} tokens"
@@ -218,6 +243,9 @@ def main() -> None:
             "" if row.max_diff is None else f"{row.max_diff:.1e}",
         )
     console.print(table)
+    console.print(
+        f"bfloat16 picks the same best candidate as float32 on {agree}/{len(records)} steps"
+    )
     console.print(
         f"naive: {len(rows[0].seconds)} of {len(records)} steps, "
         f"{args.naive_candidates} candidates each, scaled to all candidates; "

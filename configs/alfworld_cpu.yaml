@@ -1,7 +1,9 @@
 # A CPU-sized MCTS-EP run on ALFWorld with SmolLM2-135M (issue #5's acceptance run):
 #   mctsep run --config configs/alfworld_cpu.yaml --out runs/alfworld_cpu
 # Sized for a 2-core machine in about an hour and a half: 160 expert walkthroughs, one
-# iteration of MCTS on 6 train tasks, evaluation on 18 valid_seen tasks (3 per type).
+# iteration of MCTS on 24 train tasks (two Ray workers), evaluation on 18 valid_seen tasks
+# (3 per type). Inference in bfloat16 (2.4x faster than float32 on this AMX CPU, same choices:
+# benchmarks/policy_speed.py); training stays float32.
 env:
   name: alfworld
   max_steps: 30          # the paper evaluates at 50; 30 keeps a failing episode short on a CPU
@@ -10,11 +12,16 @@ policy:
   # trajectory is one {"messages"} SFT row: every action trained in one forward (~15x cheaper
   # per action than a row per step). Actions are still chosen among the admissible ones by prior.
   list_candidates: false
+  dtype: bfloat16
 search:
   simulations: 3         # the paper's budget ...
   max_depth: 10
   width: 3
   max_steps: 15          # ... but 15 moves per episode instead of 50
+  # The SFT'd priors are confident (0.9 / 0.05): at temperature 1 PUCT never tried a second
+  # child while simulations failed, so 18 searched tasks gave 42 pairs. Flattened, each move
+  # root's three children get a simulation each and P gets a pair wherever their outcomes differ.
+  prior_temperature: 10.0
 train:
   learning_rate: 4.0e-4
   dpo_learning_rate: 1.0e-4
@@ -29,8 +36,10 @@ loop:
   expert_split: train
   expert_tasks: 160
   search_split: train
-  search_tasks: 6
+  search_tasks: 24
   eval_split: valid_seen
   eval_limit: 18
   eval_sample: stratified
   heldout_fraction: 0.34
+parallel:
+  workers: 2

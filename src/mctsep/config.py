@@ -64,6 +64,12 @@ class SearchConfig(Section):
     width: int = Field(3, ge=1)  # children per expansion (paper: 3)
     expansion: Literal["top_k", "sample"] = "top_k"
     c_puct: float = Field(1.0, gt=0)  # ours
+    # Children's priors are pi(a|s)^(1/T), renormalised over the expanded children. 1 is the
+    # paper's PUCT. Why > 1 can matter: PUCT's exploration term scales every child by c_puct
+    # alike, so while every simulation fails (Q = 0 everywhere) only the prior ratio decides and
+    # a sibling is tried only if its prior exceeds ~0.71x the visited one's (paper form). A
+    # fine-tuned policy's confident priors (0.9 / 0.05) then never branch, and P stays empty.
+    prior_temperature: float = Field(1.0, gt=0)  # ours
     # The paper writes sqrt(N(s) / (1 + N(s,a))); AlphaZero's sqrt(N(s)) / (1 + N(s,a)).
     puct_form: Literal["paper", "alphazero"] = "paper"
     critic_threshold: float = Field(0.5, ge=0, le=1)  # tau; ours

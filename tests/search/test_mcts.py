@@ -159,6 +159,23 @@ def test_width_limits_children_and_renormalises_priors() -> None:
             assert sum(tree.nodes[c].prior for c in node.children) == pytest.approx(1.0)
 
 
+def test_prior_temperature_lets_a_confident_prior_branch() -> None:
+    # The prior bets on the pit; every simulation into it fails, so Q is 0 there and only the
+    # prior ratio decides whether PUCT ever tries a sibling.
+    confident = {"go b": 20.0, "take key": 3.0, "open door": 3.0}
+    plain, _, _ = run(confident, simulations=3, max_steps=1)
+    assert [plain.nodes[c].visits for c in plain.nodes[ROOT].children] == [3, 0, 0]
+    assert preference_pairs(plain) == []
+
+    flat, _, _ = run(confident, simulations=3, max_steps=1, prior_temperature=10.0)
+    children = [flat.nodes[c] for c in flat.nodes[ROOT].children]
+    assert [c.action for c in children][0] == "go b"  # the order of the prior is kept
+    assert sum(c.prior for c in children) == pytest.approx(1.0)
+    assert children[0].prior < 0.5 < 0.9 < plain.nodes[plain.nodes[ROOT].children[0]].prior
+    pairs = {(p.chosen, p.rejected) for p in preference_pairs(flat) if p.node == ROOT}
+    assert ("go a", "go b") in pairs
+
+
 def test_excluded_actions_never_appear() -> None:
     tree, _, _ = run(MISLEADING, exclude_actions=("look",))
     assert all(n.action != "look" for n in tree.nodes)

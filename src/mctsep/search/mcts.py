@@ -171,9 +171,10 @@ class MCTS:
         probs = list(self.policy.prior(tree.state(index), candidates))
         self.policy_calls += 1
         chosen = self._choose(probs)
-        total = sum(probs[i] for i in chosen) or 1.0
+        weights = {i: probs[i] ** (1.0 / self.cfg.prior_temperature) for i in chosen}
+        total = sum(weights.values()) or 1.0
         for i in sorted(chosen, key=lambda i: -probs[i]):
-            tree.add_child(index, candidates[i], probs[i] / total)
+            tree.add_child(index, candidates[i], weights[i] / total)
 
     def _choose(self, probs: list[float]) -> list[int]:
         k = min(self.cfg.width, len(probs))
