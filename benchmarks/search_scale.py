@@ -1,6 +1,7 @@
 """Tasks per minute of MCTS collection with 1 worker (in this process) and N Ray workers.
 
-    python benchmarks/search_scale.py [--tasks 6] [--workers 2] [--preset paper --max-steps 4]
+    python benchmarks/search_scale.py [--tasks 8] [--workers 2] [--preset paper --max-steps 6]
+                                      [--dtype float32|bfloat16]
 
 The same tasks (generated games, test split) and the default model in both modes. 1 worker is
 today's in-process path with every core's torch threads; N workers are Ray actors with the
@@ -58,9 +59,11 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--preset", default="paper")
     parser.add_argument("--max-steps", type=int, default=6, help="moves per episode")
+    parser.add_argument("--dtype", default="auto", choices=["auto", "float32", "bfloat16"],
+                        help="the policy's dtype (bfloat16: 2.4x faster on AMX CPUs)")
     args = parser.parse_args()
     cfg = search_preset(args.preset, max_steps=args.max_steps)
-    policy_cfg = PolicyConfig()
+    policy_cfg = PolicyConfig(dtype=args.dtype)
     tasks = GeneratedTasks().tasks("test")[: args.tasks]
     console = Console()
     cores = os.cpu_count() or 1
@@ -85,7 +88,7 @@ def main() -> None:
         same = sum(a == b for a, b in zip(trees(one), trees(many), strict=True))
     n = len(tasks)
     table = Table(title=f"MCTS ({args.preset}, {args.max_steps} moves) on {n} generated games, "
-                        f"SmolLM2-135M, {cores} cores")
+                        f"SmolLM2-135M {args.dtype}, {cores} cores")
     table.add_column("workers")
     table.add_column("torch threads each", justify="right")
     table.add_column("wall s", justify="right")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import gc
 import hashlib
-import random
 import shutil
 from collections.abc import Callable
 from dataclasses import asdict
@@ -26,6 +25,7 @@ from mctsep.config import ConfigError, RunConfig
 from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import make_env, task_source
 from mctsep.layout import RunLayout
+from mctsep.sampling import stratified
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import expert_trajectories
 
@@ -221,20 +221,7 @@ class Pipeline:
 
     def sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
         """A seeded sample, covering the task types evenly where the split allows."""
-        if n is None or n >= len(tasks):
-            return tasks
-        rng = random.Random(f"{self.cfg.loop.seed}:{salt}")
-        by_type: dict[str, list[Task]] = {}
-        for task in tasks:
-            by_type.setdefault(task.task_type, []).append(task)
-        for group in by_type.values():
-            rng.shuffle(group)
-        chosen: list[Task] = []
-        while len(chosen) < n:
-            for group in by_type.values():
-                if group and len(chosen) < n:
-                    chosen.append(group.pop())
-        return chosen
+        return stratified(tasks, n, f"{self.cfg.loop.seed}:{salt}")
 
     def _policy(self, adapter: Path | None):
         from mctsep.policy.hf import HFPolicy

@@ -12,6 +12,7 @@ from rich.table import Table
 from mctsep.cli.progress import task_progress
 from mctsep.config import ConfigError, ParallelConfig, PolicyConfig, search_preset
 from mctsep.envs.registry import ENV_NAMES, make_env, task_source
+from mctsep.sampling import stratified
 
 console = Console()
 
@@ -20,7 +21,10 @@ def search(
     out: Path = typer.Option(..., "--out", help="Output folder (resumes if it exists)."),
     env: str = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}."),
     split: str = typer.Option("train", help="Split to take tasks from."),
-    tasks: int | None = typer.Option(None, "--tasks", help="The first N tasks of the split."),
+    tasks: int | None = typer.Option(None, "--tasks", help="N tasks of the split (default: all)."),
+    sample: str = typer.Option(
+        "first", help="Which N: 'first' in the split's order, or 'stratified' over task types."
+    ),
     preset: str = typer.Option("paper", help="Search budget preset: paper or tiny."),
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
     adapter: str | None = typer.Option(None, help="LoRA adapter folder."),
@@ -30,6 +34,11 @@ def search(
     width: int | None = typer.Option(None, help="Override: children per expansion."),
     max_steps: int | None = typer.Option(None, help="Override: moves per episode."),
     critic_threshold: float | None = typer.Option(None, help="Override: tau."),
+    c_puct: float | None = typer.Option(None, help="Override: PUCT's exploration constant."),
+    prior_temperature: float | None = typer.Option(
+        None, help="Override: children's priors pi^(1/T) (1: the paper)."
+    ),
+    dtype: str = typer.Option("auto", help="Policy dtype: auto, float32 or bfloat16."),
     no_critic: bool = typer.Option(False, "--no-critic", help="Expand every leaf."),
     seed: int = typer.Option(0, help="Seed for sampled expansion."),
     workers: int = typer.Option(1, min=1, help="Ray workers searching at once (1: no Ray)."),
@@ -52,17 +61,23 @@ def search(
         k: v
         for k, v in {
             "simulations": simulations, "max_depth": max_depth, "width": width,
-            "max_steps": max_steps, "critic_threshold": critic_threshold,
+            "max_steps": max_steps, "critic_threshold": critic_threshold, "c_puct": c_puct,
+            "prior_temperature": prior_temperature,
         }.items()
         if v is not None
     }
     if no_critic:
         overrides["use_critic"] = False
     cfg = search_preset(preset, seed=seed, **overrides)
-    chosen = task_source(env, data).tasks(split)[:tasks]
+    if dtype not in ("auto", "float32", "bfloat16", "float16"):
+        raise ConfigError(f"--dtype {dtype!r}: choose auto, float32, bfloat16 or float16")
+    if sample not in ("first", "stratified"):
+        raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
+    pool = task_source(env, data).tasks(split)
+    chosen = pool[:tasks] if sample == "first" else stratified(pool, tasks, seed)
     if not chosen:
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
-    policy_cfg = PolicyConfig(model=model, adapter=adapter)
+    policy_cfg = PolicyConfig(model=model, adapter=adapter, dtype=dtype)
     parallel = ParallelConfig(workers=workers, ray_address=ray_address,
                               task_timeout=task_timeout, gpus_per_worker=gpus_per_worker,
                               threads_per_worker=threads_per_worker)
