@@ -108,7 +108,8 @@ class Pipeline:
             write_jsonl(rows_path, sft_rows(trajectories, self.cfg.policy))
         rows = read_jsonl(rows_path)
         self.say(f"phase 1: SFT on {len(rows)} expert rows")
-        result = train_sft(self.base_model, rows, out, self.cfg.train, adapter=None)
+        result = train_sft(self.base_model, rows, out, self.cfg.train, adapter=None,
+                           callbacks=self._bar("phase 1: SFT"))
         write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
 
     def search(self, i: int) -> None:
@@ -153,7 +154,8 @@ class Pipeline:
             return
         self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
         result = train_sft(self.base_model, rows, out, self.cfg.train,
-                           adapter=self.layout.adapter(i - 1))
+                           adapter=self.layout.adapter(i - 1),
+                           callbacks=self._bar(f"iter {i}: SFT"))
         write_json(self.layout.iteration(i) / "sft_log.json", result.log_history, indent=1)
 
     def dpo_on_p(self, i: int) -> None:
@@ -175,7 +177,8 @@ class Pipeline:
         before = _metrics(preference_metrics, self.base_model, self.layout.adapter_sft(i), heldout)
         self.say(f"iteration {i}: DPO on {len(train)} pairs ({len(heldout)} held out)")
         result = train_dpo(self.base_model, train, out, self.cfg.train,
-                           adapter=self.layout.adapter_sft(i))
+                           adapter=self.layout.adapter_sft(i),
+                           callbacks=self._bar(f"iter {i}: DPO"))
         write_json(it / "dpo_log.json", result.log_history, indent=1)
         after = _metrics(preference_metrics, self.base_model, out, heldout)
         write_json(it / "preference.json", {"before": before, "after": after,
@@ -222,6 +225,11 @@ class Pipeline:
     def sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
         """A seeded sample, covering the task types evenly where the split allows."""
         return stratified(tasks, n, f"{self.cfg.loop.seed}:{salt}")
+
+    def _bar(self, label: str) -> list[Any] | None:
+        from mctsep.train.progress import ProgressCallback
+
+        return [ProgressCallback(self.bars, label)] if self.bars else None
 
     def _policy(self, adapter: Path | None):
         from mctsep.policy.hf import HFPolicy
