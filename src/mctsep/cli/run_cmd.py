@@ -146,16 +146,20 @@ def stage_table(root: Path) -> Table:
 
 def demo_config(env: str) -> RunConfig:
     """Sized to finish within 15 minutes on a 2-core CPU with SmolLM2-135M: 6 evaluation tasks
-    (one per type) capped at 15 steps, 48 expert walkthroughs, MCTS with the paper's width and
-    simulations on 2 tasks (lookahead 5, 8 moves), 16 optimizer steps per training stage."""
+    (one per type) capped at 15 steps, 64 expert walkthroughs (one {"messages"} row each, as
+    configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations on 2 tasks
+    (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference in
+    bfloat16 (2.4x faster on an AMX CPU: benchmarks/policy_speed.py)."""
     split_eval = "valid_seen" if env == "alfworld" else "test"
     return RunConfig(
         env=EnvConfig(name=env, max_steps=15),
-        policy=PolicyConfig(),
-        search=search_preset("paper", max_steps=8, max_depth=5),
-        train=train_preset("cpu", max_steps=16),
+        policy=PolicyConfig(list_candidates=False, dtype="bfloat16"),
+        search=search_preset("paper", max_steps=8, max_depth=5, prior_temperature=10.0),
+        # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows
+        train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
+                           max_length=2048),
         loop=LoopConfig(
-            iterations=1, expert_split="train", expert_tasks=48, search_split="train",
+            iterations=1, expert_split="train", expert_tasks=64, search_split="train",
             search_tasks=2, eval_split=split_eval, eval_limit=6, eval_sample="stratified",
         ),
     )
