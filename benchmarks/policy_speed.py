@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -177,31 +178,32 @@ def main() -> None:
             )
     rows.append(Row("naive (1 forward / candidate)", naive_s, naive_tokens, [0]))
 
+    def best_of_two(name: str, make: Callable[[], HFPolicy], keep: bool) -> Row:
+        with console.status(name):
+            runs = [run_policy(make(), records, keep, reference) for _ in range(2)]
+        # Per step, the faster of two runs: a busy machine's stalls are not the method's cost.
+        seconds = [min(pair) for pair in zip(runs[0][0], runs[1][0], strict=True)]
+        _, prefilled, scored, diff = runs[0]
+        return Row(name, seconds, prefilled, scored, diff)
+
     for name, scoring, keep in (
         ("shared prefix, batched", "batched", False),
         ("shared prefix, packed", "packed", False),
         ("incremental, batched", "batched", True),
         ("incremental, packed (default)", "packed", True),
     ):
-        with console.status(name):
-            runs = [run_policy(policy(scoring), records, keep, reference) for _ in range(2)]
-        # Per step, the faster of two runs: a busy machine's stalls are not the method's cost.
-        seconds = [min(pair) for pair in zip(runs[0][0], runs[1][0], strict=True)]
-        _, prefilled, scored, diff = runs[0]
-        rows.append(Row(name, seconds, prefilled, scored, diff))
+        rows.append(best_of_two(name, lambda scoring=scoring: policy(scoring), keep))
 
     # The default path again in bfloat16: on a CPU with AMX (or a GPU) the matmuls run in bf16
     # hardware; max |d score| is then measured against the float32 naive scores.
     with console.status("loading the default model in bfloat16"):
         half = load_model(dtype="bfloat16")
+
     def bf16() -> HFPolicy:  # a fresh one per run: the prefix cache lives in the policy
         return HFPolicy(half.model, half.tokenizer, scoring="packed")
 
     bf16().scores(records[0].state, records[0].candidates)  # first-call allocations
-    with console.status("incremental, packed, bfloat16"):
-        runs = [run_policy(bf16(), records, True, reference) for _ in range(2)]
-    seconds = [min(pair) for pair in zip(runs[0][0], runs[1][0], strict=True)]
-    rows.append(Row("incremental, packed, bfloat16", seconds, runs[0][1], runs[0][2], runs[0][3]))
+    rows.append(best_of_two("incremental, packed, bfloat16", bf16, True))
     agree = same_choices(policy("packed"), bf16(), records)
 
     naive_steps = sorted(reference)  # ratios vs naive compare the same steps

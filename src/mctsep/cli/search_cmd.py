@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import get_args
 
 import typer
 from rich.console import Console
@@ -38,7 +39,7 @@ def search(
     prior_temperature: float | None = typer.Option(
         None, help="Override: children's priors pi^(1/T) (1: the paper)."
     ),
-    dtype: str = typer.Option("auto", help="Policy dtype: auto, float32 or bfloat16."),
+    dtype: str = typer.Option("auto", help="Policy dtype: auto, float32, bfloat16, float16."),
     no_critic: bool = typer.Option(False, "--no-critic", help="Expand every leaf."),
     seed: int = typer.Option(0, help="Seed for sampled expansion."),
     workers: int = typer.Option(1, min=1, help="Ray workers searching at once (1: no Ray)."),
@@ -69,8 +70,9 @@ def search(
     if no_critic:
         overrides["use_critic"] = False
     cfg = search_preset(preset, seed=seed, **overrides)
-    if dtype not in ("auto", "float32", "bfloat16", "float16"):
-        raise ConfigError(f"--dtype {dtype!r}: choose auto, float32, bfloat16 or float16")
+    dtypes = get_args(PolicyConfig.model_fields["dtype"].annotation)  # the config's own list
+    if dtype not in dtypes:
+        raise ConfigError(f"--dtype {dtype!r}: choose {', '.join(dtypes[:-1])} or {dtypes[-1]}")
     if sample not in ("first", "stratified"):
         raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
     pool = task_source(env, data).tasks(split)
