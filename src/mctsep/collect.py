@@ -28,7 +28,7 @@ from mctsep.config import ParallelConfig, PolicyConfig, SearchConfig
 from mctsep.envs.alfworld import GENERATED_PREFIX
 from mctsep.envs.base import Env, Task
 from mctsep.policy.base import Policy
-from mctsep.search.extract import preference_pairs, success_trajectories
+from mctsep.search.extract import Preference, preference_pairs, success_trajectories
 from mctsep.search.mcts import MCTS
 from mctsep.search.tree import Tree
 from mctsep.train.datasets import dpo_rows, sft_rows, write_jsonl
@@ -146,7 +146,7 @@ def collect_with(
 
     def record(task: Task, tree: Tree, resumed: bool, attempts: int) -> None:
         trees[task.id] = tree
-        yields[task.id] = summarise(tree, search.pair_margin, resumed, attempts)
+        yields[task.id] = summarise(tree, search, resumed, attempts)
         if on_task:
             on_task(yields[task.id])
 
@@ -180,7 +180,11 @@ def read_failures(out: Path) -> list[TaskFailure]:
     return [TaskFailure(**row) for row in json.loads(path.read_text())]
 
 
-def summarise(tree: Tree, margin: float, resumed: bool, attempts: int = 1) -> TaskYield:
+def pairs_of(tree: Tree, search: SearchConfig) -> list[Preference]:
+    return preference_pairs(tree, search.pair_margin, search.pair_min_visits)
+
+
+def summarise(tree: Tree, search: SearchConfig, resumed: bool, attempts: int = 1) -> TaskYield:
     s = tree.stats
     found = len(success_trajectories(tree))
     return TaskYield(
@@ -189,7 +193,7 @@ def summarise(tree: Tree, margin: float, resumed: bool, attempts: int = 1) -> Ta
         won=bool(s.get("won", 0.0)),
         success_found=found > 0,
         trajectories=found,
-        pairs=len(preference_pairs(tree, margin)),
+        pairs=len(pairs_of(tree, search)),
         env_steps=int(s.get("env_steps", 0)),
         policy_calls=int(s.get("policy_calls", 0)),
         seconds=float(s.get("seconds", 0.0)),
@@ -203,7 +207,7 @@ def write_datasets(
     trees: list[Tree], search: SearchConfig, policy_cfg: PolicyConfig, out: Path
 ) -> tuple[int, int]:
     trajectories = [t for tree in trees for t in success_trajectories(tree)]
-    pairs = [p for tree in trees for p in preference_pairs(tree, search.pair_margin)]
+    pairs = [p for tree in trees for p in pairs_of(tree, search)]
     write_jsonl(
         out / "trajectories.jsonl",
         ({"task": asdict(t.task), "actions": list(t.actions), "source": t.source}

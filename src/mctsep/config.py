@@ -76,6 +76,10 @@ class SearchConfig(Section):
     use_critic: bool = True
     gamma: float = Field(0.95, gt=0, le=1)  # ours
     pair_margin: float = Field(0.0, ge=0)  # P keeps (a_w, a_l) with Q(a_w) > Q(a_l) + margin
+    # ... and with both children visited at least this often (paper: any visited child). Ours:
+    # a child visited once has Q = one greedy rollout, mostly 0 on a small model, so most such
+    # pairs say "the child PUCT favoured beat a sibling tried once" (116 of 148 in our CPU run).
+    pair_min_visits: int = Field(1, ge=1)
     max_steps: int = Field(50, ge=1)  # moves per episode (ALFWorld's evaluation cap)
     exclude_actions: tuple[str, ...] = ("help",)
     seed: int = 0
@@ -133,6 +137,9 @@ class TrainConfig(Section):
     lr_scheduler: Literal["cosine", "linear", "constant", "constant_with_warmup"] = "cosine"
     warmup_ratio: float = Field(0.0, ge=0, lt=1)  # ours
     epochs: float = Field(2.0, gt=0)  # paper
+    # None = epochs. Ours: P is far smaller than B's rows on a CPU-sized run, and one pass
+    # over a hundred pairs is a few dozen optimizer steps.
+    dpo_epochs: float | None = Field(None, gt=0)
     # Caps the optimizer steps of a stage (None: epochs decide); for bounded CPU runs.
     max_steps: int | None = Field(None, ge=1)
     batch_size: int = Field(1, ge=1)  # per device (paper)
@@ -147,6 +154,12 @@ class TrainConfig(Section):
     beta: float = Field(0.5, gt=0)  # paper
     loss_type: Literal["sigmoid", "ipo", "hinge", "robust"] = "sigmoid"  # paper: sigmoid
     reference: Literal["base", "start", "start_copy"] = "base"
+    # Ours: compute pi_ref's log-probs of every DPO row once, before training (TRL's
+    # precompute_ref_log_probs), instead of a reference forward in every step of every epoch.
+    # The same numbers; it saves a quarter of a DPO step from the second epoch on. TRL computes
+    # them in its constructor, before "base" mode can drop TRL's copy of the incoming adapter,
+    # so it needs reference "start" or "start_copy" (or no incoming adapter).
+    precompute_reference: bool = False
     # Recompute activations in backward: needed for 8B models at 2048 tokens; on CPU with a
     # small model it only costs time.
     gradient_checkpointing: bool = True

@@ -121,6 +121,14 @@ def test_p_prefers_the_path_to_the_key_at_the_root() -> None:
     assert preference_pairs(tree, margin=10.0) == []
 
 
+def test_min_visits_drops_pairs_with_a_child_tried_too_rarely() -> None:
+    tree, _, _ = run(MISLEADING, exclude_actions=(), simulations=12, prior_temperature=10.0)
+    pairs = preference_pairs(tree)
+    often = preference_pairs(tree, min_visits=2)
+    assert often and len(often) < len(pairs)
+    assert often == [p for p in pairs if min(p.n_chosen, p.n_rejected) >= 2]
+
+
 def test_critic_below_threshold_only_expands_move_roots() -> None:
     env, policy = FakeEnv(), FakePolicy(MISLEADING, critic_value=0.1)
     tree = MCTS(env, policy, SearchConfig(exclude_actions=())).search(TASK)

@@ -123,3 +123,37 @@ def test_dpo_trims_long_rows(base_model, tmp_path):
         base_model, [row, *dpo_rows()[:2]], tmp_path / "d", tiny_config(max_length=600, max_steps=1)
     )
     assert result.rows.trimmed == 1 and result.rows.longest <= 600
+
+
+def test_precomputed_reference_trains_the_same(base_model, sft_adapter, tmp_path, monkeypatch):
+    """Reference log-probs computed once up front give the losses of computing them per step."""
+    from trl import DPOTrainer
+
+    calls = []
+    original = DPOTrainer.compute_ref_log_probs
+
+    def counted(self, model, inputs):
+        calls.append(precompute)
+        return original(self, model, inputs)
+
+    monkeypatch.setattr(DPOTrainer, "compute_ref_log_probs", counted)
+    rows = dpo_rows()
+    logs = {}
+    for precompute in (False, True):
+        config = tiny_config(max_steps=None, dpo_epochs=2.0, reference="start",
+                             precompute_reference=precompute)
+        result = train_dpo(base_model, rows, tmp_path / str(precompute), config,
+                           adapter=sft_adapter)
+        logs[precompute] = [e["loss"] for e in result.log_history if "loss" in e]
+    assert len(logs[True]) == 2 * -(-len(rows) // 6)  # dpo_epochs 2: two passes of batch 6
+    assert logs[True] == pytest.approx(logs[False], abs=1e-4)
+    assert logs[True][-1] < logs[True][0]
+    # precomputed: one reference pass over the rows (the per-step path computes it inline)
+    assert calls.count(True) == len(logs[True]) // 2 and calls.count(False) == 0
+
+
+def test_precompute_refuses_base_reference(base_model, sft_adapter, tmp_path):
+    config = tiny_config(reference="base", precompute_reference=True)
+    with pytest.raises(TrainError, match="precompute_reference.*'start'"):
+        train_dpo(base_model, dpo_rows(), tmp_path / "x", config, adapter=sft_adapter)
+    assert not (tmp_path / "x").exists()

@@ -75,10 +75,10 @@ def success_trajectories(tree: Tree) -> list[Trajectory]:
     return out
 
 
-def preference_pairs(tree: Tree, margin: float = 0.0) -> list[Preference]:
+def preference_pairs(tree: Tree, margin: float = 0.0, min_visits: int = 1) -> list[Preference]:
     out: list[Preference] = []
     for index, node in enumerate(tree.nodes):
-        visited = [c for c in node.children if tree.nodes[c].visits > 0]
+        visited = [c for c in node.children if tree.nodes[c].visits >= max(min_visits, 1)]
         if len(visited) < 2:
             continue
         state = tree.state(index)

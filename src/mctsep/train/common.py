@@ -250,11 +250,11 @@ def lora_config(config: TrainConfig) -> Any:
 
 
 def trainer_args(config: TrainConfig, work: Path, device: torch.device, dtype: torch.dtype,
-                 learning_rate: float) -> dict[str, Any]:
+                 learning_rate: float, epochs: float | None = None) -> dict[str, Any]:
     """The TrainingArguments both stages share (TRL's SFTConfig / DPOConfig take them all)."""
     return {
         "output_dir": str(work),
-        "num_train_epochs": config.epochs,
+        "num_train_epochs": epochs or config.epochs,
         "max_steps": config.max_steps or -1,
         "per_device_train_batch_size": config.batch_size,
         "gradient_accumulation_steps": config.grad_accum,

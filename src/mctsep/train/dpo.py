@@ -111,6 +111,12 @@ def train_dpo(
 
     clean, stats = common.fit_prompt_rows(clean, length, config, "DPO")
 
+    if adapter is not None and config.precompute_reference and config.reference == "base":
+        raise TrainError(
+            "precompute_reference: true needs reference 'start' or 'start_copy' when DPO starts "
+            "from an adapter (TRL computes the reference log-probs before 'base' mode's reference "
+            "exists); set train.reference or train.precompute_reference: false"
+        )
     model = common.load_base(base, dtype)
     peft_config = None
     if adapter is not None:
@@ -130,11 +136,12 @@ def train_dpo(
         work = stage / ".work"
         args = DPOConfig(
             **common.trainer_args(
-                config, work, device, dtype, config.dpo_learning_rate or config.learning_rate
+                config, work, device, dtype, config.dpo_learning_rate or config.learning_rate,
+                config.dpo_epochs,
             ),
             beta=config.beta,
             loss_type=[config.loss_type],
-            precompute_ref_log_probs=False,
+            precompute_ref_log_probs=config.precompute_reference,
         )
         trainer = common.quiet(DPOTrainer(
             model=model,
