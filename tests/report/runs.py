@@ -69,15 +69,18 @@ def dpo_log(steps: int = 40, accuracies: bool = True) -> list[dict[str, Any]]:
     return log
 
 
+SEARCH = search_preset("tiny", max_steps=8)
+
+
 def search_tree(weights: dict[str, float]) -> Tree:
-    return MCTS(FakeEnv(), FakePolicy(weights), search_preset("tiny", max_steps=8)).search(TASK)
+    return MCTS(FakeEnv(), FakePolicy(weights), SEARCH).search(TASK)
 
 
 def write_search(folder: Path, weights: dict[str, float], extra_tasks: int = 5) -> Tree:
     """trees/, summary.json and the JSONL files of one `mctsep search` folder."""
     tree = search_tree(weights)
     tree.save(folder / "trees" / f"{TASK.slug}.json")
-    rows = [asdict(task_yield(tree, 0.0, False))]
+    rows = [asdict(task_yield(tree, SEARCH, False))]
     for k in range(extra_tasks):  # more tasks, so the box plots have a spread
         rows.append({"task": f"made/up/{k}", "task_type": PAPER_TASK_TYPES[k % 6],
                      "won": k % 2 == 0, "success_found": k % 3 != 2, "trajectories": k % 3,

@@ -34,6 +34,8 @@ def test_dpo_raises_margin_and_accuracy(base_model, tmp_path):
     assert after.gap == pytest.approx(before.gap + after.margin, abs=1e-3)
     assert after.accuracy >= before.accuracy
     assert preference_accuracy(base_model, result.adapter, rows) == after.accuracy
+    normalized = preference_accuracy(base_model, result.adapter, rows, length_normalized=True)
+    assert normalized == after.normalized_accuracy
     # TRL's logged numbers are in the log: loss falls, margins rise
     log = json.loads((result.adapter / LOG_FILE).read_text())
     steps = [e for e in log["log_history"] if "loss" in e]

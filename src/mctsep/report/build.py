@@ -207,9 +207,10 @@ def _training(run: Run, sft: Plot, dpo: Plot) -> str:
         parts.append("<h3>Held-out preference accuracy (before / after DPO)</h3>")
         parts.append(table(
             ["iteration", "DPO train rows", "held-out rows", "accuracy before",
-             "accuracy after", "margin before", "margin after"],
+             "accuracy after", "per-token accuracy before", "per-token accuracy after",
+             "margin before", "margin after"],
             [[it.name, *(_opt((it.preference or {}).get(k)) for k in ("train_rows", "rows")),
-              *(_g(it.preference, w, k) for k in ("accuracy", "margin")
+              *(_g(it.preference, w, k) for k in ("accuracy", "normalized_accuracy", "margin")
                 for w in ("before", "after"))] for it in prefs]))
     else:
         parts.append(note("No preference.json yet: held-out preference accuracy not shown."))

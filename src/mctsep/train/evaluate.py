@@ -4,7 +4,7 @@ A completion's log-likelihood is the sum of its token log-probs given the prompt
 way TRL tokenises DPO rows (the chat template on prompt + reply; the reply starts where that and
 the prompt with the generation prompt diverge), so these numbers are the quantities the DPO loss
 sees. The policy's own scoring (``policy/hf.py``) works on ``State`` objects, not messages, and
-length-normalises; ``length_normalized=True`` gives that ranking for the accuracy.
+length-normalises; ``normalized_accuracy`` is that ranking's accuracy.
 
 Each sequence gets its own forward with ``logits_to_keep`` covering the reply only: exact (no
 padding), and the vocabulary-sized logits are never built for the prompt.
@@ -37,6 +37,8 @@ class PreferenceMetrics:
     margin: float
     # fraction of rows with a positive margin (TRL's rewards/accuracies)
     margin_accuracy: float
+    # accuracy with per-token log-probs: the policy ranks its candidates this way when it acts
+    normalized_accuracy: float
 
 
 def completion_logps(
@@ -61,11 +63,12 @@ def completion_logps(
     return out
 
 
-def _gaps(loaded: LoadedModel, rows: list[dict[str, Any]], normalise: bool) -> list[float]:
+def _gaps(loaded: LoadedModel, rows: list[dict[str, Any]]) -> list[tuple[float, float]]:
+    """Each row's (summed, per-token) log-prob gap chosen - rejected, from one pair of forwards."""
     gaps = []
     for row in rows:
         (c, nc), (r, nr) = completion_logps(loaded, row["prompt"], [row["chosen"], row["rejected"]])
-        gaps.append(c / nc - r / nr if normalise else c - r)
+        gaps.append((c - r, c / nc - r / nr))
     return gaps
 
 
@@ -83,29 +86,29 @@ def preference_metrics(
     reference_adapter: Path | None = None,
     *,
     device: str = "auto",
-    length_normalized: bool = False,
 ) -> PreferenceMetrics:
     """Accuracy, log-prob gap and DPO margin of base+``adapter`` on DPO rows.
 
     The reference is base+``reference_adapter`` (None: the base model itself), i.e. the pi_ref
     of the DPO stage: None for ``reference="base"``, the SFT adapter for "start"/"start_copy".
-    ``length_normalized`` applies to accuracy only; gap and margin are always summed log-probs.
+    Gap and margin are summed log-probs (what DPO sees); ``normalized_accuracy`` ranks by
+    per-token log-probs (what the policy acts on).
     """
     clean = clean_dpo_rows(rows)
     policy = _load(model_path, adapter, device)
-    gaps = _gaps(policy, clean, False)
-    ranked = _gaps(policy, clean, True) if length_normalized else gaps
+    both = _gaps(policy, clean)
     del policy
+    gaps = [g for g, _ in both]
     reference = _load(model_path, reference_adapter, device)
-    ref_gaps = _gaps(reference, clean, False)
-    margins = [g - r for g, r in zip(gaps, ref_gaps, strict=True)]
+    margins = [g - r for g, (r, _) in zip(gaps, _gaps(reference, clean), strict=True)]
     n = len(clean)
     return PreferenceMetrics(
         rows=n,
-        accuracy=sum(g > 0 for g in ranked) / n,
+        accuracy=sum(g > 0 for g in gaps) / n,
         gap=sum(gaps) / n,
         margin=sum(margins) / n,
         margin_accuracy=sum(m > 0 for m in margins) / n,
+        normalized_accuracy=sum(g > 0 for _, g in both) / n,
     )
 
 
@@ -119,5 +122,5 @@ def preference_accuracy(
 ) -> float:
     """Fraction of DPO rows where base+``adapter`` gives the chosen reply the higher log-prob."""
     clean = clean_dpo_rows(rows)
-    gaps = _gaps(_load(model_path, adapter, device), clean, length_normalized)
-    return sum(g > 0 for g in gaps) / len(gaps)
+    gaps = _gaps(_load(model_path, adapter, device), clean)
+    return sum((norm if length_normalized else total) > 0 for total, norm in gaps) / len(gaps)
