@@ -76,6 +76,9 @@ def test_one_iteration_end_to_end_and_resume_after_a_kill(base_model: Path, tmp_
     assert json.loads((layout.iteration(1) / "dpo_log.json").read_text())
     pref = json.loads((layout.iteration(1) / "preference.json").read_text())
     assert pref["rows"] > 0 and 0.0 <= pref["after"]["accuracy"] <= 1.0
+    assert len(pref["after"]["row_gaps"]) == pref["rows"]
+    right = {w: sum(g > 0 for g in pref[w]["row_gaps"]) for w in ("before", "after")}
+    assert pref["flips"]["to_right"] - pref["flips"]["to_wrong"] == right["after"] - right["before"]
     for stage in (layout.eval_base, layout.eval(0), layout.eval(1)):
         report = json.loads((stage / "eval.json").read_text())
         assert report["overall"]["tasks"] == 3

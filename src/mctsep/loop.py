@@ -160,7 +160,7 @@ class Pipeline:
 
     def dpo_on_p(self, i: int) -> None:
         from mctsep.train.dpo import train_dpo
-        from mctsep.train.evaluate import preference_metrics
+        from mctsep.train.evaluate import flips, preference_metrics
 
         out = self.layout.adapter(i)
         if out.exists():
@@ -181,12 +181,14 @@ class Pipeline:
                            callbacks=self._bar(f"iter {i}: DPO"))
         write_json(it / "dpo_log.json", result.log_history, indent=1)
         after = _metrics(preference_metrics, self.base_model, out, heldout)
-        write_json(it / "preference.json", {"before": before, "after": after,
+        changed = flips(before["row_gaps"], after["row_gaps"]) if before and after else None
+        write_json(it / "preference.json", {"before": before, "after": after, "flips": changed,
                                             "rows": len(heldout), "train_rows": len(train)},
                    indent=1)
-        if before and after:
+        if before and after and changed:
             self.say(f"iteration {i}: held-out preference accuracy "
-                     f"{before['accuracy']:.2f} -> {after['accuracy']:.2f}")
+                     f"{before['accuracy']:.2f} -> {after['accuracy']:.2f} "
+                     f"({changed['to_right']} rows became right, {changed['to_wrong']} wrong)")
 
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
         from mctsep.eval import evaluate

@@ -12,7 +12,7 @@ from peft import LoraConfig, get_peft_model
 from mctsep.policy.loading import load_model
 from mctsep.train.common import LOG_FILE, TrainError
 from mctsep.train.dpo import concat_adapters, train_dpo
-from mctsep.train.evaluate import preference_accuracy, preference_metrics
+from mctsep.train.evaluate import flips, preference_accuracy, preference_metrics
 from mctsep.train.sft import train_sft
 from tests.train.conftest import dpo_rows, sft_rows, tiny_config
 
@@ -159,3 +159,9 @@ def test_precompute_refuses_base_reference(base_model, sft_adapter, tmp_path):
     with pytest.raises(TrainError, match="precompute_reference.*'start'"):
         train_dpo(base_model, dpo_rows(), tmp_path / "x", config, adapter=sft_adapter)
     assert not (tmp_path / "x").exists()
+
+
+def test_flips_pair_two_measurements_of_the_same_rows():
+    assert flips([0.5, -0.2, 0.0, 1.0], [0.4, 0.3, 0.1, -1.0]) == {"to_right": 2, "to_wrong": 1}
+    with pytest.raises(ValueError):
+        flips([0.1], [0.1, 0.2])

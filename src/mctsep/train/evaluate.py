@@ -39,6 +39,8 @@ class PreferenceMetrics:
     margin_accuracy: float
     # accuracy with per-token log-probs: the policy ranks its candidates this way when it acts
     normalized_accuracy: float
+    # each row's summed gap, in row order: two measurements of the same rows can be paired
+    row_gaps: tuple[float, ...] = ()
 
 
 def completion_logps(
@@ -109,7 +111,16 @@ def preference_metrics(
         margin=sum(margins) / n,
         margin_accuracy=sum(m > 0 for m in margins) / n,
         normalized_accuracy=sum(g > 0 for _, g in both) / n,
+        row_gaps=tuple(gaps),
     )
+
+
+def flips(before: Sequence[float], after: Sequence[float]) -> dict[str, int]:
+    """Rows whose ranking a training stage changed: with few rows, an accuracy delta of a
+    row or two is noise, and these counts (a paired sign test's inputs) show it."""
+    pairs = list(zip(before, after, strict=True))
+    return {"to_right": sum(b <= 0 < a for b, a in pairs),
+            "to_wrong": sum(a <= 0 < b for b, a in pairs)}
 
 
 def preference_accuracy(
