@@ -1,8 +1,9 @@
 # A CPU-sized MCTS-EP run on ALFWorld with SmolLM2-135M (issue #5's acceptance run):
 #   mctsep run --config configs/alfworld_cpu.yaml --out runs/alfworld_cpu
-# Sized for a 2-core machine in about an hour and a half: 160 expert walkthroughs, one
-# iteration of MCTS on 24 train tasks (two Ray workers), evaluation on 18 valid_seen tasks
-# (3 per type). Inference in bfloat16 (2.4x faster than float32 on this AMX CPU, same choices:
+# Sized for a 2-core machine in about two and a half hours: 160 expert walkthroughs, one
+# iteration of MCTS on 48 train tasks (two Ray workers), evaluation on 18 valid_seen tasks
+# (3 per type). Measured in two parts (README, "A CPU-sized ALFWorld run"): 87 min with 24
+# search tasks and reference "base", then 69 min resumed with the settings below. Inference in bfloat16 (2.4x faster than float32 on this AMX CPU, same choices:
 # benchmarks/policy_speed.py); training stays float32.
 env:
   name: alfworld
@@ -29,6 +30,10 @@ train:
   warmup_ratio: 0.05
   epochs: 1.0
   grad_accum: 4
+  # pi_ref = the policy entering DPO: pairs start at loss log 2 rather than at the SFT stage's
+  # shift (with "base", the first 24 tasks' DPO loss rose within its epoch: 0.93 -> 1.32).
+  reference: start
+  precompute_reference: true
   max_length: 2048
   gradient_checkpointing: false
 loop:
@@ -36,7 +41,7 @@ loop:
   expert_split: train
   expert_tasks: 160
   search_split: train
-  search_tasks: 24
+  search_tasks: 48
   eval_split: valid_seen
   eval_limit: 18
   eval_sample: stratified
