@@ -185,7 +185,7 @@ class Pipeline:
         write_json(it / "preference.json", {"before": before, "after": after, "flips": changed,
                                             "rows": len(heldout), "train_rows": len(train)},
                    indent=1)
-        if before and after and changed:
+        if changed:
             self.say(f"iteration {i}: held-out preference accuracy "
                      f"{before['accuracy']:.2f} -> {after['accuracy']:.2f} "
                      f"({changed['to_right']} rows became right, {changed['to_wrong']} wrong)")

@@ -99,6 +99,12 @@ def train_dpo(
     from trl import DPOConfig, DPOTrainer
 
     config = config or TrainConfig()
+    if adapter is not None and config.precompute_reference and config.reference == "base":
+        raise TrainError(
+            "precompute_reference: true needs reference 'start' or 'start_copy' when DPO starts "
+            "from an adapter (TRL computes the reference log-probs before 'base' mode's reference "
+            "exists); set train.reference or train.precompute_reference: false"
+        )
     clean = clean_dpo_rows(rows)
     base = common.resolve_base(base_model)
     device, dtype = common.device_and_dtype(config)
@@ -111,12 +117,6 @@ def train_dpo(
 
     clean, stats = common.fit_prompt_rows(clean, length, config, "DPO")
 
-    if adapter is not None and config.precompute_reference and config.reference == "base":
-        raise TrainError(
-            "precompute_reference: true needs reference 'start' or 'start_copy' when DPO starts "
-            "from an adapter (TRL computes the reference log-probs before 'base' mode's reference "
-            "exists); set train.reference or train.precompute_reference: false"
-        )
     model = common.load_base(base, dtype)
     peft_config = None
     if adapter is not None:

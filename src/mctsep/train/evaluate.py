@@ -40,7 +40,7 @@ class PreferenceMetrics:
     # accuracy with per-token log-probs: the policy ranks its candidates this way when it acts
     normalized_accuracy: float
     # each row's summed gap, in row order: two measurements of the same rows can be paired
-    row_gaps: tuple[float, ...] = ()
+    row_gaps: tuple[float, ...]
 
 
 def completion_logps(
