@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from mctsep.config import PolicyConfig
-from mctsep.train.datasets import sft_rows
-from mctsep.train.expert import expert_trajectories
+from mctsep.train.datasets import read_jsonl, sft_rows
+from mctsep.train.expert import expert_trajectories, replayed_trajectory
 from tests.search.fakes import TASK, FakeEnv
 
 
@@ -24,3 +24,20 @@ def test_a_plan_that_does_not_win_is_skipped() -> None:
             return ["go b"]
 
     assert expert_trajectories(Broken(), [TASK]) == []
+
+
+def test_archived_actions_replay_into_trajectories_with_their_source() -> None:
+    env = FakeEnv()
+    traj = replayed_trajectory(env, TASK, ["go a", "take key", "open door"], source="rollout")
+    assert traj is not None and traj.source == "rollout"
+    assert traj.state.history[0] == ("go a", "You are in hall.")
+    assert replayed_trajectory(env, TASK, ["go a", "take key"]) is None  # does not win
+
+
+def test_jsonl_rows_read_back_from_gzip(tmp_path) -> None:
+    import gzip
+
+    path = tmp_path / "rows.jsonl.gz"
+    with gzip.open(path, "wt") as fh:
+        fh.write('{"a": 1}\n\n{"a": 2}\n')
+    assert read_jsonl(path) == [{"a": 1}, {"a": 2}]

@@ -8,7 +8,7 @@ import click
 import typer
 from rich.console import Console
 
-from mctsep.cli import data_cmd, envs_cmd, eval_cmd, report_cmd, run_cmd, search_cmd
+from mctsep.cli import audit_cmd, data_cmd, envs_cmd, eval_cmd, report_cmd, run_cmd, search_cmd
 from mctsep.cli.errors import user_errors
 
 app = typer.Typer(
@@ -26,6 +26,7 @@ app.command("search")(search_cmd.search)
 app.command("verify")(search_cmd.verify)
 app.command("eval")(eval_cmd.evaluate)
 app.command("report")(report_cmd.report)
+app.command("audit")(audit_cmd.audit)
 
 
 def main(argv: list[str] | None = None) -> int:

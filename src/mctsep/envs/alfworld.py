@@ -394,6 +394,21 @@ class AlfworldEnv:
     def steps(self) -> int:
         return self._steps
 
+    def planner_steps(self) -> int | None:
+        """Length of the fast-downward plan from the current state to the goal (0 once won).
+
+        Why: the planner sees the whole state (where every object is), so the plan's length is
+        an oracle's value of a state, against which MCTS's preference labels can be checked
+        (``mctsep.label_audit``). It is ALFWorld's own planner expert (``policy_commands``),
+        asked for the length only. None: no plan exists (the goal became unreachable).
+        """
+        if self._task is None:
+            raise RuntimeError("planner_steps() before reset(): call reset(task) first")
+        if self._won:
+            return 0
+        plan = self._pddl._pddl_state.replan(self._pddl._entity_infos)
+        return len(plan) if plan else None
+
     def replay(self, task: Task, actions: tuple[str, ...] | list[str]) -> None:
         """The slow, always-correct path: re-translate the problem and re-issue every action."""
         self._hard_reset(task)

@@ -19,6 +19,7 @@ including the row's action) and numbers for inspection, so any tool can replay i
 
 from __future__ import annotations
 
+import gzip
 import json
 from collections.abc import Iterable
 from pathlib import Path
@@ -110,5 +111,6 @@ def write_jsonl(path: Path, rows: Iterable[dict[str, Any]]) -> int:
 
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    with path.open() as fh:
+    """Rows of a JSON-lines file; ``.gz`` files too (archived results are kept compressed)."""
+    with gzip.open(path, "rt") if path.suffix == ".gz" else path.open() as fh:
         return [json.loads(line) for line in fh if line.strip()]

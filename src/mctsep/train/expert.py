@@ -14,21 +14,30 @@ def expert_trajectories(
     env: Env, tasks: Iterable[Task], exclude: Iterable[str] = ("help",)
 ) -> list[Trajectory]:
     """Replay each task's expert plan; tasks whose plan does not win are skipped."""
-    excluded = set(exclude)
     out = []
     for task in tasks:
-        observation = env.reset(task)
-        plan = env.expert() or []
-        state = State(task.goal, observation)
-        offered: list[tuple[str, ...]] = []
-        won = False
-        for action in plan:
-            offered.append(tuple(a for a in env.actions() if a not in excluded))
-            step = env.step(action)
-            state = state.child(action, step.observation)
-            won = step.won
-            if step.done:
-                break
-        if won:
-            out.append(Trajectory(task, state, tuple(offered), "expert"))
+        env.reset(task)
+        found = replayed_trajectory(env, task, env.expert() or [], exclude, "expert")
+        if found is not None:
+            out.append(found)
     return out
+
+
+def replayed_trajectory(
+    env: Env, task: Task, actions: Iterable[str], exclude: Iterable[str] = ("help",),
+    source: str = "expert",
+) -> Trajectory | None:
+    """``actions`` played from the task's start, with the observations and offered actions the
+    engine gives (trajectories.jsonl keeps actions only); None when they do not win."""
+    excluded = set(exclude)
+    state = State(task.goal, env.reset(task))
+    offered: list[tuple[str, ...]] = []
+    won = False
+    for action in actions:
+        offered.append(tuple(a for a in env.actions() if a not in excluded))
+        step = env.step(action)
+        state = state.child(action, step.observation)
+        won = step.won
+        if step.done:
+            break
+    return Trajectory(task, state, tuple(offered), source) if won else None

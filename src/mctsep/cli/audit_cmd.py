@@ -1,0 +1,62 @@
+"""``mctsep audit``: how often MCTS's preference pairs agree with ALFWorld's planner."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from mctsep.atomic import write_json
+from mctsep.cli.progress import task_progress
+from mctsep.config import ConfigError
+from mctsep.envs.registry import ENV_NAMES, make_env, task_source
+
+console = Console()
+
+
+def audit(
+    pairs: Path = typer.Argument(..., help="DPO rows: a search's dpo.jsonl (or .jsonl.gz)."),
+    out: Path | None = typer.Option(None, "--out", help="Write every pair's verdict here."),
+    env: str = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}."),
+    data: str | None = typer.Option(None, help="ALFWorld data folder (default: $ALFWORLD_DATA)."),
+) -> None:
+    """Replay each pair and ask the planner which action leaves the shorter plan."""
+    from mctsep import label_audit
+    from mctsep.train.datasets import read_jsonl
+
+    if not pairs.is_file():
+        raise ConfigError(f"{pairs} not found: pass a dpo.jsonl written by `mctsep search`")
+    rows = read_jsonl(pairs)
+    if not rows:
+        raise ConfigError(f"{pairs} holds no rows: nothing to audit")
+    missing = sorted({"task", "actions", "chosen", "rejected"} - rows[0].keys())
+    if missing:
+        raise ConfigError(f"{pairs} rows lack {', '.join(missing)}: audit needs the DPO rows of "
+                          "`mctsep search` (they name the task and the actions before the pair)")
+    source = task_source(env, data)
+    # Listing a split reads every game file (train: 3,553); list only the ones the rows name.
+    named = [s for s in source.splits() if any(f"/{s}/" in r["task"] for r in rows)]
+    tasks = {t.id: t for split in named or source.splits() for t in source.tasks(split)}
+    # A pair may sit deep in a tree; the audit's replays must never hit an episode cap.
+    game = make_env(env, max_steps=10_000)
+    with task_progress(console) as bar:
+        job = bar.add_task("asking the planner", total=len(rows))
+        audits = label_audit.audit_pairs(game, tasks, rows, lambda _a: bar.advance(job))
+    table = Table(title=f"{pairs.name}: MCTS labels vs the planner")
+    for col in ("Q margin >", "pairs", "agree", "disagree", "tie", "agreement"):
+        table.add_column(col, justify="right")
+    rows_by_margin = label_audit.by_q_gap(audits)
+    for r in rows_by_margin:
+        rate = "-" if r["agreement"] is None else f"{r['agreement']:.2f}"
+        table.add_row(f"{r['margin']:.2f}", *(str(r[k]) for k in
+                      ("pairs", "agree", "disagree", "tie")), rate)
+    console.print(table)
+    console.print("agreement = agree / (agree + disagree): ties are pairs whose two actions leave "
+                  "plans of one length.", highlight=False)
+    if out is not None:
+        write_json(out, {"pairs": str(pairs), "overall": label_audit.counts(audits),
+                         "by_margin": rows_by_margin, "rows": label_audit.to_json(audits)},
+                   indent=1)
+        console.print(f"verdicts -> {out}", highlight=False)

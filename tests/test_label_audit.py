@@ -1,0 +1,119 @@
+"""The planner audit of preference labels, on real ALFWorld games."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import pytest
+
+from mctsep.cli.app import main
+from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
+from mctsep.envs.base import EnvError, Task
+from mctsep.label_audit import PairAudit, audit_pairs, by_q_gap, counts
+
+pytestmark = pytest.mark.alfworld
+
+
+def _task(tasks: AlfworldTasks) -> Task:
+    return tasks.tasks("valid_seen")[0]
+
+
+def _row(task: Task, actions: list[str], chosen: str, rejected: str, q: float = 0.5) -> dict:
+    return {"task": task.id, "actions": actions, "prompt": [],
+            "chosen": [{"role": "assistant", "content": chosen}],
+            "rejected": [{"role": "assistant", "content": rejected}],
+            "q_chosen": q, "q_rejected": 0.0, "n_chosen": 2, "n_rejected": 1}
+
+
+def test_planner_steps_count_down_along_the_expert_plan(
+    alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
+) -> None:
+    task = _task(alfworld_tasks)
+    alfworld_env.reset(task)
+    plan = alfworld_env.expert() or []
+    seen = [alfworld_env.planner_steps()]
+    for action in plan:
+        alfworld_env.step(action)
+        seen.append(alfworld_env.planner_steps())
+    assert seen == list(range(len(plan), -1, -1))
+
+
+def test_fast_restore_still_matches_replay_after_planning(
+    alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
+) -> None:
+    task = _task(alfworld_tasks)
+    alfworld_env.reset(task)
+    first = (alfworld_env.expert() or [])[0]
+    alfworld_env.step(first)
+    snap = alfworld_env.snapshot()
+    alfworld_env.planner_steps()
+    alfworld_env.step(alfworld_env.actions()[0])
+    alfworld_env.planner_steps()
+    alfworld_env.restore(snap)
+    fast = (alfworld_env.actions(), alfworld_env.planner_steps())
+    alfworld_env.replay(task, [first])
+    assert (alfworld_env.actions(), alfworld_env.planner_steps()) == fast
+
+
+def test_verdicts_follow_the_plan_lengths(
+    alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
+) -> None:
+    task = _task(alfworld_tasks)
+    alfworld_env.reset(task)
+    plan = alfworld_env.expert() or []
+    idle = "inventory"  # changes nothing: the plan stays as long as before
+    rows = [_row(task, [], plan[0], idle), _row(task, [], idle, plan[0], q=0.05),
+            _row(task, plan[:1], "look", idle)]
+    audits = audit_pairs(alfworld_env, {task.id: task}, rows)
+    assert [a.verdict for a in audits] == ["agree", "disagree", "tie"]
+    assert (audits[0].plan_chosen, audits[0].plan_rejected) == (len(plan) - 1, len(plan))
+    assert counts(audits) == {"pairs": 3, "agree": 1, "disagree": 1, "tie": 1, "unknown": 0,
+                              "agreement": 0.5}
+    kept = {r["margin"]: r["pairs"] for r in by_q_gap(audits, (0.0, 0.1))}
+    assert kept == {0.0: 3, 0.1: 2}
+
+
+def test_an_unreachable_goal_loses_to_any_plan() -> None:
+    base = dict(task="t", depth=0, chosen="a", rejected="b", q_chosen=1.0, q_rejected=0.0,
+                n_rejected=1)
+    assert PairAudit(**base, plan_chosen=5, plan_rejected=None).verdict == "agree"
+    assert PairAudit(**base, plan_chosen=None, plan_rejected=5).verdict == "disagree"
+    assert PairAudit(**base, plan_chosen=None, plan_rejected=None).verdict == "tie"
+
+
+def test_rows_that_do_not_replay_are_named(
+    alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
+) -> None:
+    task = _task(alfworld_tasks)
+    with pytest.raises(EnvError, match="no split"):
+        audit_pairs(alfworld_env, {}, [_row(task, [], "look", "inventory")])
+    with pytest.raises(EnvError, match="'fly to the moon' is not admissible"):
+        audit_pairs(alfworld_env, {task.id: task}, [_row(task, ["fly to the moon"], "a", "b")])
+
+
+def test_audit_command_writes_verdicts(
+    alfworld_data: Path, alfworld_tasks: AlfworldTasks, alfworld_env: AlfworldEnv,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    monkeypatch.setenv("ALFWORLD_DATA", str(alfworld_data))
+    task = _task(alfworld_tasks)
+    alfworld_env.reset(task)
+    plan = alfworld_env.expert() or []
+    pairs = tmp_path / "dpo.jsonl.gz"
+    with gzip.open(pairs, "wt") as fh:
+        fh.write(json.dumps(_row(task, [], plan[0], "inventory")) + "\n")
+    out = tmp_path / "audit.json"
+    assert main(["audit", str(pairs), "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["overall"]["agree"] == 1
+    assert data["rows"][0]["verdict"] == "agree"
+    assert "agreement" in capsys.readouterr().out
+
+
+def test_audit_command_names_a_missing_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["audit", str(tmp_path / "nope.jsonl")]) == 2
+    assert "pass a dpo.jsonl written by `mctsep search`" in capsys.readouterr().err
