@@ -11,7 +11,7 @@ import pytest
 from mctsep.cli.app import main
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import EnvError, Task
-from mctsep.label_audit import PairAudit, audit_pairs, by_q_gap, counts
+from mctsep.label_audit import PairAudit, audit_pairs, by_q_gap, counts, oracle_accuracy
 
 pytestmark = pytest.mark.alfworld
 
@@ -83,6 +83,20 @@ def test_an_unreachable_goal_loses_to_any_plan() -> None:
     assert PairAudit(**base, plan_chosen=None, plan_rejected=None).verdict == "tie"
 
 
+def test_oracle_accuracy_scores_the_policy_on_decided_pairs_only() -> None:
+    base = dict(task="t", depth=0, chosen="a", rejected="b", q_chosen=1.0, q_rejected=0.0,
+                n_rejected=1)
+    audits = [PairAudit(**base, plan_chosen=1, plan_rejected=2),   # agree
+              PairAudit(**base, plan_chosen=3, plan_rejected=2),   # disagree
+              PairAudit(**base, plan_chosen=2, plan_rejected=2)]   # tie: not scored
+    # the policy prefers chosen in rows 1 and 3: right on the first, wrong on the second
+    assert oracle_accuracy(audits, [1.0, 0.5, 2.0]) == {"decided": 2, "right": 1,
+                                                       "accuracy": 0.5}
+    assert oracle_accuracy(audits, [1.0, -0.5, -2.0])["right"] == 2
+    with pytest.raises(ValueError, match="same rows"):
+        oracle_accuracy(audits, [1.0])
+
+
 def test_rows_that_do_not_replay_are_named(
     alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
 ) -> None:
@@ -105,11 +119,19 @@ def test_audit_command_writes_verdicts(
     with gzip.open(pairs, "wt") as fh:
         fh.write(json.dumps(_row(task, [], plan[0], "inventory")) + "\n")
     out = tmp_path / "audit.json"
-    assert main(["audit", str(pairs), "--out", str(out)]) == 0
+    preference = tmp_path / "preference.json"
+    preference.write_text(json.dumps({"before": {"row_gaps": [-1.0]},
+                                      "after": {"row_gaps": [2.0]}}))
+    assert main(["audit", str(pairs), "--out", str(out), "--preference", str(preference)]) == 0
     data = json.loads(out.read_text())
     assert data["overall"]["agree"] == 1
     assert data["rows"][0]["verdict"] == "agree"
+    assert data["oracle_accuracy"]["before"]["right"] == 0
+    assert data["oracle_accuracy"]["after"]["right"] == 1
     assert "agreement" in capsys.readouterr().out
+    preference.write_text(json.dumps({"before": {"row_gaps": [1.0, 2.0]}}))
+    assert main(["audit", str(pairs), "--preference", str(preference)]) == 2
+    assert "same iteration's dpo_heldout.jsonl" in capsys.readouterr().err
 
 
 def test_audit_command_names_a_missing_file(

@@ -134,3 +134,20 @@ def by_q_gap(
 
 def to_json(audits: Sequence[PairAudit]) -> list[dict[str, Any]]:
     return [{**asdict(a), "verdict": a.verdict} for a in audits]
+
+
+def oracle_accuracy(audits: Sequence[PairAudit], gaps: Sequence[float]) -> dict[str, Any]:
+    """How often a policy ranks the planner's better action first, from its per-row log-prob
+    gaps (chosen - rejected, ``PreferenceMetrics.row_gaps`` of the same rows, in order).
+
+    Why: P's own labels are partly wrong, so accuracy on them caps below 1 and can fall while
+    the policy improves; this is the accuracy against the oracle, on the pairs it decides."""
+    if len(audits) != len(gaps):
+        raise ValueError(f"{len(audits)} audited rows but {len(gaps)} gaps: pass the row_gaps "
+                         "measured on the same rows")
+    right = decided = 0
+    for audit, gap in zip(audits, gaps, strict=True):
+        if audit.verdict in ("agree", "disagree"):
+            decided += 1
+            right += (gap > 0) == (audit.verdict == "agree")
+    return {"decided": decided, "right": right, "accuracy": right / decided if decided else None}

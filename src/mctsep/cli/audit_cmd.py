@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
@@ -13,6 +14,9 @@ from mctsep.cli.progress import task_progress
 from mctsep.config import ConfigError
 from mctsep.envs.registry import ENV_NAMES, make_env, task_source
 
+if TYPE_CHECKING:
+    from mctsep.label_audit import PairAudit
+
 console = Console()
 
 
@@ -21,6 +25,9 @@ def audit(
     out: Path | None = typer.Option(None, "--out", help="Write every pair's verdict here."),
     env: str = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}."),
     data: str | None = typer.Option(None, help="ALFWorld data folder (default: $ALFWORLD_DATA)."),
+    preference: Path | None = typer.Option(
+        None, help="An iteration's preference.json, when PAIRS is its dpo_heldout.jsonl: also "
+        "report how often the policy before / after DPO ranks the planner's better action first."),
 ) -> None:
     """Replay each pair and ask the planner which action leaves the shorter plan."""
     from mctsep import label_audit
@@ -55,8 +62,33 @@ def audit(
     console.print(table)
     console.print("agreement = agree / (agree + disagree): ties are pairs whose two actions leave "
                   "plans of one length.", highlight=False)
+    result = {"pairs": str(pairs), "overall": label_audit.counts(audits),
+              "by_margin": rows_by_margin}
+    if preference is not None:
+        result["oracle_accuracy"] = _oracle(audits, preference)
     if out is not None:
-        write_json(out, {"pairs": str(pairs), "overall": label_audit.counts(audits),
-                         "by_margin": rows_by_margin, "rows": label_audit.to_json(audits)},
-                   indent=1)
+        write_json(out, {**result, "rows": label_audit.to_json(audits)}, indent=1)
         console.print(f"verdicts -> {out}", highlight=False)
+
+
+def _oracle(audits: list[PairAudit], preference: Path) -> dict[str, dict]:
+    import json
+
+    from mctsep.label_audit import oracle_accuracy
+
+    if not preference.is_file():
+        raise ConfigError(f"{preference} not found: pass an iteration's preference.json")
+    data = json.loads(preference.read_text())
+    found = {}
+    for stage in ("before", "after"):
+        gaps = (data.get(stage) or {}).get("row_gaps")
+        if gaps is None:
+            continue
+        if len(gaps) != len(audits):
+            raise ConfigError(f"{preference} measured {len(gaps)} rows, PAIRS holds {len(audits)}:"
+                              " pass the same iteration's dpo_heldout.jsonl")
+        found[stage] = oracle_accuracy(audits, gaps)
+        r = found[stage]
+        console.print(f"{stage} DPO: the policy ranks the planner's better action first in "
+                      f"{r['right']} of {r['decided']} decided pairs", highlight=False)
+    return found
