@@ -160,7 +160,7 @@ class Pipeline:
 
     def dpo_on_p(self, i: int) -> None:
         from mctsep.train.dpo import train_dpo
-        from mctsep.train.evaluate import flips, preference_metrics
+        from mctsep.train.evaluate import preference_metrics, preference_record
 
         out = self.layout.adapter(i)
         if out.exists():
@@ -181,11 +181,9 @@ class Pipeline:
                            callbacks=self._bar(f"iter {i}: DPO"))
         write_json(it / "dpo_log.json", result.log_history, indent=1)
         after = _metrics(preference_metrics, self.base_model, out, heldout)
-        changed = flips(before["row_gaps"], after["row_gaps"]) if before and after else None
-        write_json(it / "preference.json", {"before": before, "after": after, "flips": changed,
-                                            "rows": len(heldout), "train_rows": len(train)},
-                   indent=1)
-        if changed:
+        record = preference_record(before, after, len(heldout), len(train))
+        write_json(it / "preference.json", record, indent=1)
+        if changed := record["flips"]:
             self.say(f"iteration {i}: held-out preference accuracy "
                      f"{before['accuracy']:.2f} -> {after['accuracy']:.2f} "
                      f"({changed['to_right']} rows became right, {changed['to_wrong']} wrong)")

@@ -123,6 +123,16 @@ def flips(before: Sequence[float], after: Sequence[float]) -> dict[str, int]:
             "to_wrong": sum(a <= 0 < b for b, a in pairs)}
 
 
+def preference_record(
+    before: dict[str, Any] | None, after: dict[str, Any] | None, rows: int, train_rows: int
+) -> dict[str, Any]:
+    """An iteration's preference.json: held-out metrics before and after DPO (``asdict`` of
+    PreferenceMetrics, None without held-out rows) and the rows whose ranking flipped."""
+    changed = flips(before["row_gaps"], after["row_gaps"]) if before and after else None
+    return {"before": before, "after": after, "flips": changed, "rows": rows,
+            "train_rows": train_rows}
+
+
 def preference_accuracy(
     model_path: str | Path | None,
     adapter: Path | None,
