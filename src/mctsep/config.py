@@ -76,9 +76,10 @@ class SearchConfig(Section):
     use_critic: bool = True
     gamma: float = Field(0.95, gt=0, le=1)  # ours
     pair_margin: float = Field(0.0, ge=0)  # P keeps (a_w, a_l) with Q(a_w) > Q(a_l) + margin
-    # ... and with both children visited at least this often (paper: any visited child). Ours:
-    # a child visited once has Q = one greedy rollout, mostly 0 on a small model, so most such
-    # pairs say "the child PUCT favoured beat a sibling tried once" (116 of 148 in our CPU run).
+    # ... and with both children visited at least this often (paper: any visited child). Ours.
+    # Not a label-quality fix on its own: against ALFWorld's planner (`mctsep audit`), pairs
+    # whose rejected child was visited twice or more agreed at chance (0.45 of decided pairs)
+    # in our CPU run, pairs with a once-visited rejected child 0.76 (README).
     pair_min_visits: int = Field(1, ge=1)
     max_steps: int = Field(50, ge=1)  # moves per episode (ALFWorld's evaluation cap)
     exclude_actions: tuple[str, ...] = ("help",)
