@@ -69,7 +69,7 @@ def test_verdicts_follow_the_plan_lengths(
     audits = audit_pairs(alfworld_env, {task.id: task}, rows)
     assert [a.verdict for a in audits] == ["agree", "disagree", "tie"]
     assert (audits[0].plan_chosen, audits[0].plan_rejected) == (len(plan) - 1, len(plan))
-    assert counts(audits) == {"pairs": 3, "agree": 1, "disagree": 1, "tie": 1, "unknown": 0,
+    assert counts(audits) == {"pairs": 3, "agree": 1, "disagree": 1, "tie": 1,
                               "agreement": 0.5}
     kept = {r["margin"]: r["pairs"] for r in by_q_gap(audits, (0.0, 0.1))}
     assert kept == {0.0: 3, 0.1: 2}

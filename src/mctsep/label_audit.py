@@ -21,7 +21,7 @@ from typing import Any
 from mctsep.envs.alfworld import AlfworldEnv
 from mctsep.envs.base import EnvError, Snapshot, Task
 
-VERDICTS = ("agree", "disagree", "tie", "unknown")
+VERDICTS = ("agree", "disagree", "tie")
 
 
 @dataclass(frozen=True, slots=True)

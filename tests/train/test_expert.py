@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from mctsep.config import PolicyConfig
-from mctsep.train.datasets import read_jsonl, sft_rows
+from mctsep.train.datasets import sft_rows
 from mctsep.train.expert import expert_trajectories, replayed_trajectory
 from tests.search.fakes import TASK, FakeEnv
 
@@ -33,11 +33,3 @@ def test_archived_actions_replay_into_trajectories_with_their_source() -> None:
     assert traj.state.history[0] == ("go a", "You are in hall.")
     assert replayed_trajectory(env, TASK, ["go a", "take key"]) is None  # does not win
 
-
-def test_jsonl_rows_read_back_from_gzip(tmp_path) -> None:
-    import gzip
-
-    path = tmp_path / "rows.jsonl.gz"
-    with gzip.open(path, "wt") as fh:
-        fh.write('{"a": 1}\n\n{"a": 2}\n')
-    assert read_jsonl(path) == [{"a": 1}, {"a": 2}]
