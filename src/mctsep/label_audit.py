@@ -52,8 +52,7 @@ class PairAudit:
 
 
 def _reply(row: Mapping[str, Any], side: str) -> str:
-    messages = row[side]
-    return messages[-1]["content"] if isinstance(messages, list) else str(messages)
+    return row[side][-1]["content"]  # DPO rows hold replies as message lists (train/datasets.py)
 
 
 def audit_pairs(
