@@ -36,10 +36,10 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.core.state import State
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
-from mctsep.policy.hf import HFPolicy
-from mctsep.policy.loading import load_model
-from mctsep.state import State
+from mctsep.policy.backends.hf.loading import load_model
+from mctsep.policy.backends.hf.policy import HFPolicy
 
 
 @dataclass

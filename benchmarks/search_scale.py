@@ -28,12 +28,12 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
-from mctsep.collect import InProcessSearcher, collect_with
-from mctsep.config import ParallelConfig, PolicyConfig, search_preset
+from mctsep.collect import InProcessSearcher, collect
+from mctsep.collect.ray_pool import RayPool, WorkerSpec
+from mctsep.config import EnvConfig, ParallelConfig, PolicyConfig, search_preset
 from mctsep.envs.alfworld import AlfworldEnv
-from mctsep.envs.generated import GeneratedTasks
-from mctsep.parallel import RayPool, worker_spec
-from mctsep.policy.hf import HFPolicy
+from mctsep.envs.alfworld.generated import GeneratedTasks
+from mctsep.policy.backends.hf.policy import HFPolicy
 
 
 def trees(out: Path) -> list[list]:
@@ -49,7 +49,7 @@ def in_process(tasks, cfg, policy_cfg, out: Path, threads: int) -> dict[str, flo
     start = time.perf_counter()
     policy = HFPolicy.from_config(policy_cfg)
     searcher = InProcessSearcher(AlfworldEnv(max_steps=cfg.max_steps), policy, cfg)
-    collect_with(searcher, tasks, cfg, policy_cfg, out)
+    collect(searcher, tasks, cfg, policy_cfg, out)
     return {"seconds": time.perf_counter() - start, "startup": 0.0, "threads": threads}
 
 
@@ -78,10 +78,11 @@ def main() -> None:
             with console.status("1 worker, 1 torch thread"):
                 rows["1 (1 thread)"] = in_process(tasks, cfg, policy_cfg, Path(tmp) / "t1", 1)
         parallel = ParallelConfig(workers=args.workers)
-        pool = RayPool(worker_spec("generated", cfg.max_steps, policy_cfg, cfg), parallel)
+        spec = WorkerSpec(EnvConfig(name="generated", max_steps=cfg.max_steps), policy_cfg, cfg)
+        pool = RayPool(spec, parallel)
         with console.status(f"{args.workers} Ray workers"):
             start = time.perf_counter()
-            collect_with(pool, tasks, cfg, policy_cfg, many)
+            collect(pool, tasks, cfg, policy_cfg, many)
             rows[str(args.workers)] = {"seconds": time.perf_counter() - start,
                                        "startup": pool.startup_seconds,
                                        "threads": max(1, cores // args.workers)}

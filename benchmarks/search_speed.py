@@ -21,7 +21,7 @@ from rich.table import Table
 from mctsep.config import PolicyConfig, search_preset
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import Snapshot, Step, Task
-from mctsep.policy.hf import HFPolicy
+from mctsep.policy.backends.hf.policy import HFPolicy
 from mctsep.search.extract import preference_pairs, success_trajectories
 from mctsep.search.mcts import MCTS
 

@@ -23,9 +23,9 @@ from rich.console import Console
 from rich.table import Table
 
 from mctsep.config import PolicyConfig, TrainConfig
+from mctsep.core.sampling import stratified
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
-from mctsep.policy.loading import load_model
-from mctsep.sampling import stratified
+from mctsep.policy.backends.hf.loading import load_model
 from mctsep.train.datasets import sft_rows
 from mctsep.train.expert import expert_trajectories
 from mctsep.train.sft import tokenize_conversation, train_sft

@@ -7,15 +7,16 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.collect import collect, resolve_task, tree_name
+from mctsep.collect import InProcessSearcher, collect, tree_name
 from mctsep.config import PolicyConfig, SearchConfig, search_preset
 from mctsep.envs.alfworld import AlfworldEnv
 from mctsep.envs.base import Task
+from mctsep.envs.registry import resolve_task
 from mctsep.train.datasets import read_jsonl
 from tests.search.fakes import TASK, FakeEnv, FakePolicy, PlanGuide
 
 MISLEADING = {"go b": 2.0, "go a": 1.5, "take key": 3.0, "open door": 3.0}
-FAKE_TASKS = [Task(f"fake/door-{i}", TASK.goal, TASK.task_type, "fake") for i in range(3)]
+FAKE_TASKS = [Task(f"fake/door-{i}", TASK.goal, TASK.task_type, "fake", "fake") for i in range(3)]
 
 
 def run_fake(out: Path, stop_after: int | None = None) -> list:
@@ -26,7 +27,8 @@ def run_fake(out: Path, stop_after: int | None = None) -> list:
         if stop_after is not None and len(done) == stop_after:
             raise KeyboardInterrupt  # as if the process were killed here
 
-    return collect(FAKE_TASKS, FakeEnv(), FakePolicy(MISLEADING), SearchConfig(exclude_actions=()),
+    search = SearchConfig(exclude_actions=())
+    return collect(InProcessSearcher(FakeEnv(), FakePolicy(MISLEADING), search), FAKE_TASKS, search,
                    PolicyConfig(), out, on_task=on_task)
 
 
@@ -73,7 +75,8 @@ def test_b_from_a_real_game_replays_to_won(alfworld_tasks, tmp_path: Path) -> No
     env.reset(task)
     plan = env.expert() or []
     cfg = search_preset("tiny", max_steps=len(plan) + 2, max_depth=4, simulations=4, c_puct=3.0)
-    (y,) = collect([task], env, PlanGuide(plan), cfg, PolicyConfig(), tmp_path)
+    searcher = InProcessSearcher(env, PlanGuide(plan), cfg)
+    (y,) = collect(searcher, [task], cfg, PolicyConfig(), tmp_path)
     assert y.won and y.success_found and y.pairs > 0
     assert env.hard_resets == 1  # the whole search ran on one engine, by restores
     rows = read_jsonl(tmp_path / "trajectories.jsonl")

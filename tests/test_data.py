@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.data import unpack_alfworld
+from mctsep.envs.alfworld.unpack import unpack_alfworld
 from mctsep.envs.base import EnvError
 
 

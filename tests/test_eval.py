@@ -7,16 +7,16 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.envs.alfworld import AlfworldEnv
+from mctsep.envs.alfworld import PAPER_ROWS, PAPER_SPLIT, AlfworldEnv
 from mctsep.envs.base import Task
-from mctsep.eval import comparison_table, evaluate, markdown_table, play, wilson
+from mctsep.evaluate import comparison_table, evaluate, markdown_table, play, wilson
 from tests.search.fakes import TASK, FakeEnv, FakePolicy, PlanGuide
 
 GOOD = {"go a": 3.0, "take key": 3.0, "open door": 3.0}
 TASKS = [
-    Task("fake/a", TASK.goal, "Pick&Place", "fake"),
-    Task("fake/b", TASK.goal, "Heat&Place", "fake"),
-    Task("fake/c", TASK.goal, "Heat&Place", "fake"),
+    Task("fake/a", TASK.goal, "Pick&Place", "fake", "fake"),
+    Task("fake/b", TASK.goal, "Heat&Place", "fake", "fake"),
+    Task("fake/c", TASK.goal, "Heat&Place", "fake", "fake"),
 ]
 
 
@@ -70,7 +70,7 @@ def test_interrupted_evaluation_resumes(tmp_path: Path) -> None:
 def test_comparison_table_states_split_model_and_attempts(tmp_path: Path) -> None:
     report = evaluate(TASKS, FakeEnv(), FakePolicy(GOOD), tmp_path,
                       meta={"model": "tiny", "split": "valid_seen"})
-    table = comparison_table(report, "mctsep")
+    table = comparison_table(report, "mctsep", PAPER_ROWS, PAPER_SPLIT)
     assert "| mctsep | tiny | valid_seen (3 tasks) | 1 | success |" in table
     assert "Reflexion" in table and "several" in table and "valid_unseen (134" in table
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from mctsep.analysis.label_audit import PairAudit, audit_pairs, by_q_gap, counts, oracle_accuracy
 from mctsep.cli.app import main
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import EnvError, Task
-from mctsep.label_audit import PairAudit, audit_pairs, by_q_gap, counts, oracle_accuracy
 
 pytestmark = pytest.mark.alfworld
 

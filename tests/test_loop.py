@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from mctsep.config import EnvConfig, LoopConfig, PolicyConfig, RunConfig, search_preset
+from mctsep.core.layout import RunLayout
 from mctsep.envs.alfworld import AlfworldEnv
-from mctsep.layout import RunLayout
-from mctsep.loop import Pipeline, load_config, split_by_task
+from mctsep.pipeline import Pipeline, load_config, split_by_task
 from tests.search.fakes import PlanGuide
 from tests.train.conftest import tiny_config
 

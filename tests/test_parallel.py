@@ -14,13 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.collect import collect, collect_with, read_failures, tree_name
-from mctsep.config import ParallelConfig, PolicyConfig, search_preset
+from mctsep.collect import InProcessSearcher, collect, read_failures, tree_name
+from mctsep.collect.ray_pool import RayPool, WorkerSpec, init_ray
+from mctsep.config import EnvConfig, ParallelConfig, PolicyConfig, search_preset
 from mctsep.envs.alfworld import AlfworldEnv
+from mctsep.envs.alfworld.generated import GeneratedTasks
 from mctsep.envs.base import Task
-from mctsep.envs.generated import GeneratedTasks
-from mctsep.parallel import RayPool, init_ray, worker_spec
-from mctsep.policy.hf import HFPolicy
+from mctsep.policy.backends.hf.policy import HFPolicy
 
 pytestmark = pytest.mark.slow
 
@@ -55,12 +55,13 @@ def policy_cfg(base_model: Path) -> PolicyConfig:
 def sequential(tasks, policy_cfg, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("sequential")
     policy = HFPolicy.from_config(policy_cfg)
-    collect(tasks, AlfworldEnv(max_steps=SEARCH.max_steps), policy, SEARCH, policy_cfg, out)
+    searcher = InProcessSearcher(AlfworldEnv(max_steps=SEARCH.max_steps), policy, SEARCH)
+    collect(searcher, tasks, SEARCH, policy_cfg, out)
     return out
 
 
 def pool(policy_cfg: PolicyConfig, **parallel) -> RayPool:
-    spec = worker_spec("generated", SEARCH.max_steps, policy_cfg, SEARCH)
+    spec = WorkerSpec(EnvConfig(name="generated", max_steps=SEARCH.max_steps), policy_cfg, SEARCH)
     return RayPool(spec, ParallelConfig(threads_per_worker=1, **parallel))
 
 
@@ -79,7 +80,7 @@ def rows(out: Path, name: str) -> list[str]:
 
 
 def test_two_workers_write_what_one_process_writes(tasks, policy_cfg, sequential, tmp_path):
-    yields = collect_with(pool(policy_cfg, workers=2), tasks, SEARCH, policy_cfg, tmp_path)
+    yields = collect(pool(policy_cfg, workers=2), tasks, SEARCH, policy_cfg, tmp_path)
     assert [y.task for y in yields] == [t.id for t in tasks]  # task order, not finish order
     assert trees(tmp_path) == trees(sequential)
     searched = trees(sequential).values()
@@ -103,7 +104,7 @@ def test_a_worker_killed_mid_task_is_replaced_and_its_task_retried(
 
     searcher = pool(policy_cfg, workers=2)
     searcher.on_start = kill_first
-    yields = collect_with(searcher, tasks, SEARCH, policy_cfg, tmp_path)
+    yields = collect(searcher, tasks, SEARCH, policy_cfg, tmp_path)
     assert killed
     assert len(yields) == len(tasks) and max(y.attempts for y in yields) == 2
     for name in ("sft.jsonl", "dpo.jsonl"):
@@ -116,14 +117,14 @@ def test_timed_out_tasks_are_given_up_with_the_reason_then_resumed(
 ):
     task = tasks[0]
     slow = pool(policy_cfg, workers=2, task_timeout=0.05)
-    assert collect_with(slow, [task], SEARCH, policy_cfg, tmp_path) == []
+    assert collect(slow, [task], SEARCH, policy_cfg, tmp_path) == []
     (failure,) = read_failures(tmp_path)
     assert (failure.task, failure.attempts) == (task.id, 2)
     assert failure.reason == "timed out after 0.05 s"
     assert not list((tmp_path / "trees").iterdir())
     assert (tmp_path / "sft.jsonl").read_text() == ""
 
-    (y,) = collect_with(pool(policy_cfg, workers=2), [task], SEARCH, policy_cfg, tmp_path)
+    (y,) = collect(pool(policy_cfg, workers=2), [task], SEARCH, policy_cfg, tmp_path)
     assert y.task == task.id and not y.resumed
     assert not (tmp_path / "failures.json").exists()
     name = tree_name(task)
@@ -143,11 +144,11 @@ def test_search_command_with_two_workers(base_model: Path, tmp_path: Path, capsy
 
 
 def test_a_worker_that_cannot_start_is_one_clear_error(policy_cfg, tasks, tmp_path) -> None:
-    from mctsep.parallel import ParallelError
+    from mctsep.collect.ray_pool import ParallelError
 
     broken = policy_cfg.model_copy(update={"adapter": str(tmp_path / "no-such-adapter")})
     with pytest.raises(ParallelError, match="failed to start: .*no-such-adapter"):
-        collect_with(pool(broken, workers=2), tasks[:1], SEARCH, broken, tmp_path / "out")
+        collect(pool(broken, workers=2), tasks[:1], SEARCH, broken, tmp_path / "out")
     assert not (tmp_path / "out" / "summary.json").exists()
 
 
@@ -155,8 +156,8 @@ def test_run_searches_on_workers_with_the_stage_adapter(base_model: Path, tmp_pa
     """`mctsep run --workers 2`: the search stage gives the workers the previous stage's adapter
     and writes what the in-process stage writes."""
     from mctsep.config import EnvConfig, LoopConfig, RunConfig
-    from mctsep.layout import RunLayout
-    from mctsep.loop import Pipeline
+    from mctsep.core.layout import RunLayout
+    from mctsep.pipeline import Pipeline
     from tests.train.conftest import tiny_config
 
     cfg = RunConfig(
@@ -182,8 +183,8 @@ def test_search_command_reports_tasks_given_up(base_model: Path, tmp_path: Path,
     from mctsep.cli.app import main
 
     args = ["search", "--env", "generated", "--split", "train", "--tasks", "1", "--preset",
-            "tiny", "--model", str(base_model), "--workers", "2", "--task-timeout", "0.05",
-            "--out", str(tmp_path)]
+            "tiny", "--model", str(base_model), "--workers", "2",
+            "--set", "parallel.task_timeout=0.05", "--out", str(tmp_path)]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "no task finished its search" in out

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from mctsep.core.sampling import stratified
 from mctsep.envs.base import Task
-from mctsep.sampling import stratified
 
 TYPES = ["Look-in-Light", "Pick&Place", "Heat&Place"]
 # Grouped by type, as ALFWorld's splits are: the first 4 are all one type.
-SPLIT = [Task(id=f"{t}/{i}", goal="g", task_type=t, source="x") for t in TYPES for i in range(5)]
+SPLIT = [Task(id=f"{t}/{i}", goal="g", task_type=t, source="x", env="fake")
+         for t in TYPES for i in range(5)]
 
 
 def test_every_type_is_drawn_before_any_type_twice() -> None:

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import yaml
 
-from mctsep.atomic import write_json
 from mctsep.collect import resolve_task
 from mctsep.config import RunConfig
-from mctsep.loop import Pipeline
+from mctsep.core.atomic import write_json
+from mctsep.pipeline import Pipeline
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import replayed_trajectory
 

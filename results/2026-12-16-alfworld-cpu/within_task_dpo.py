@@ -20,7 +20,7 @@ import yaml
 from mctsep.config import RunConfig
 from mctsep.train.datasets import read_jsonl
 from mctsep.train.dpo import train_dpo
-from mctsep.train.evaluate import preference_metrics, preference_record
+from mctsep.train.preference import preference_metrics, preference_record
 
 
 def held(row: dict) -> bool:

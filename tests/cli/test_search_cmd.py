@@ -10,7 +10,8 @@ from mctsep.cli.app import main
 
 def test_stratified_sample_spreads_the_tasks_over_types(base_model: Path, tmp_path: Path) -> None:
     args = ["search", "--env", "generated", "--split", "train", "--tasks", "3", "--sample",
-            "stratified", "--preset", "tiny", "--max-steps", "1", "--prior-temperature", "5",
+            "stratified", "--preset", "tiny", "--set", "search.max_steps=1",
+            "--set", "search.prior_temperature=5",
             "--model", str(base_model), "--out", str(tmp_path)]
     assert main(args) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -23,5 +24,6 @@ def test_bad_sample_and_dtype_are_one_line_errors(base_model: Path, tmp_path: Pa
     assert main([*common, "--sample", "random"]) == 2
     assert "--sample 'random': choose 'first' or 'stratified'" in capsys.readouterr().err
     assert main([*common, "--dtype", "fp8"]) == 2
-    assert "--dtype 'fp8': choose auto, float32, bfloat16 or float16" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "bad config key 'policy.dtype'" in err and "'float16'" in err
     assert not (tmp_path / "out").exists()

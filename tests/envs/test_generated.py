@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.envs import generated as gen
+from mctsep.envs.alfworld import generated as gen
+from mctsep.envs.alfworld.generated import catalog, render
+from mctsep.envs.alfworld.generated.verify import check_games
 from mctsep.envs.base import EnvError
-from mctsep.envs.generated import catalog, render
-from mctsep.envs.generated.verify import check_games
 
 SEEDS_PER_TYPE = 20
 ALL_TYPES_SEEDS = range(len(gen.TASK_TYPES) * SEEDS_PER_TYPE)  # seed % 6 -> 20 of each type
@@ -183,7 +183,7 @@ def test_same_seed_same_game_byte_for_byte() -> None:
     assert _digest(seeds) == first
     assert gen.game_data(5) is not gen.game_data(5)  # callers get copies of the cached game
     code = (
-        "import hashlib, json; from mctsep.envs import generated as g; "
+        "import hashlib, json; from mctsep.envs.alfworld import generated as g; "
         "print(hashlib.sha256(json.dumps([g.game_data(s) for s in range(12)], "
         "sort_keys=True).encode()).hexdigest())"
     )

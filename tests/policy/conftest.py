@@ -24,7 +24,12 @@ def smol_tokenizer():
     """SmolLM2's real tokenizer: from the converted cache folder, else read from the GGUF file."""
     from transformers import AutoTokenizer
 
-    from mctsep.policy.loading import DEFAULT_MODEL_DIR, GGUF_FILE, GGUF_PACKAGE, cache_dir
+    from mctsep.policy.backends.hf.loading import (
+        DEFAULT_MODEL_DIR,
+        GGUF_FILE,
+        GGUF_PACKAGE,
+        cache_dir,
+    )
 
     converted = cache_dir() / "models" / DEFAULT_MODEL_DIR
     if (converted / "tokenizer.json").is_file():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import torch
 from transformers import LlamaConfig, LlamaForCausalLM
 
+from mctsep.core.state import State
 from mctsep.policy.prompts import CANDIDATES_HEADER, CRITIC_QUESTION, SYSTEM_PROMPT
-from mctsep.state import State
 
 CHATML = (
     "{% for message in messages %}{% if loop.first and messages[0]['role'] != 'system' %}"

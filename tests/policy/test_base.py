@@ -5,8 +5,8 @@ import sys
 
 import pytest
 
+from mctsep.core.state import State
 from mctsep.policy.base import Policy, PolicyStats, greedy
-from mctsep.state import State
 
 
 def test_importing_the_policy_protocol_does_not_import_torch_or_transformers():

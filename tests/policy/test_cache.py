@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from transformers import DynamicCache
 
-from mctsep.policy.cache import PrefixCache, fork, supports_prefix_reuse
+from mctsep.policy.backends.hf.cache import PrefixCache, fork, supports_prefix_reuse
 
 
 def prefill(model, ids: list[int], kv: DynamicCache | None = None):

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from mctsep.policy.hf import HFPolicy
-from mctsep.state import State
+from mctsep.core.state import State
+from mctsep.policy.backends.hf.policy import HFPolicy
 
 pytestmark = [pytest.mark.slow, pytest.mark.alfworld]
 

@@ -7,8 +7,8 @@ import math
 import pytest
 import torch
 
+from mctsep.policy.backends.hf.policy import HFPolicy
 from mctsep.policy.base import GenerativePolicy, Policy, greedy
-from mctsep.policy.hf import HFPolicy
 from mctsep.policy.prompts import CRITIC_QUESTION
 from tests.policy.helpers import CANDIDATES, states, tiny_llama
 

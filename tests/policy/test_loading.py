@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from mctsep.config import PolicyConfig
-from mctsep.policy import loading
+from mctsep.policy.backends.hf import loading
+from mctsep.policy.backends.hf.policy import HFPolicy
 from mctsep.policy.base import PolicyError
-from mctsep.policy.hf import HFPolicy
 from tests.policy.helpers import CANDIDATES, states, tiny_llama
 
 

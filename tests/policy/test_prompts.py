@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import pytest
 
+from mctsep.core.state import State
 from mctsep.policy.base import PolicyError
 from mctsep.policy.prompts import (
     CANDIDATES_HEADER,
@@ -10,7 +11,6 @@ from mctsep.policy.prompts import (
     PromptRenderer,
     messages,
 )
-from mctsep.state import State
 from tests.policy.helpers import CANDIDATES, FIRST_OBSERVATION, GOAL, states
 
 

@@ -1,7 +1,7 @@
 """Synthetic run folders for the report tests, written with the project's own writers.
 
-Eval reports come from ``mctsep.eval.summarise`` on made-up episodes, trees from a real MCTS on
-the fake world (tests/search/fakes.py) saved with ``Tree.save``, summary rows from
+Eval reports come from ``mctsep.evaluate.summarise`` on made-up episodes, trees from a real MCTS
+on the fake world (tests/search/fakes.py) saved with ``Tree.save``, summary rows from
 ``mctsep.collect.summarise``, so the report is tested against the formats the pipeline writes.
 """
 
@@ -15,9 +15,10 @@ from typing import Any
 
 from mctsep.collect import summarise as task_yield
 from mctsep.config import search_preset
+from mctsep.core.layout import RunLayout
 from mctsep.envs.alfworld import PAPER_TASK_TYPES
-from mctsep.eval import Episode, summarise
-from mctsep.layout import RunLayout
+from mctsep.envs.registry import slug_of
+from mctsep.evaluate.play import Episode, summarise
 from mctsep.search.mcts import MCTS
 from mctsep.search.tree import Tree
 from tests.search.fakes import TASK, FakeEnv, FakePolicy
@@ -79,7 +80,7 @@ def search_tree(weights: dict[str, float]) -> Tree:
 def write_search(folder: Path, weights: dict[str, float], extra_tasks: int = 5) -> Tree:
     """trees/, summary.json and the JSONL files of one `mctsep search` folder."""
     tree = search_tree(weights)
-    tree.save(folder / "trees" / f"{TASK.slug}.json")
+    tree.save(folder / "trees" / f"{slug_of(TASK)}.json")
     rows = [asdict(task_yield(tree, SEARCH, False))]
     for k in range(extra_tasks):  # more tasks, so the box plots have a spread
         rows.append({"task": f"made/up/{k}", "task_type": PAPER_TASK_TYPES[k % 6],

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from mctsep.cli.report_cmd import report
 from mctsep.config import ConfigError
-from mctsep.eval import PAPER_ROWS
+from mctsep.envs.alfworld import PAPER_ROWS
 from mctsep.report import build_report
 from mctsep.report.html import markdown_to_html
 from tests.report.runs import eval_report, full_run

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from mctsep.envs.base import Snapshot, Step, Task
-from mctsep.state import State
+from mctsep.core.state import State
+from mctsep.envs.base import EnvError, Snapshot, Step, Task
+from mctsep.envs.registry import EnvSpec, register
 
-TASK = Task(id="fake/door", goal="open the door", task_type="Pick&Place", source="fake")
+TASK = Task(id="fake/door", goal="open the door", task_type="Pick&Place", source="fake",
+            env="fake")
 
 GRAPH: dict[str, dict[str, str]] = {
     "start": {"go a": "hall", "go b": "pit", "look": "start"},
@@ -120,3 +122,23 @@ class PlanGuide:
 
     def critic(self, state: State) -> float:
         return 1.0
+
+
+class FakeTasks:
+    """The door world as a task source: the same world under a few task ids per split."""
+
+    def splits(self) -> list[str]:
+        return ["train", "test"]
+
+    def tasks(self, split: str) -> list[Task]:
+        if split not in self.splits():
+            raise EnvError(f"no fake split {split!r}")
+        types = ("Pick&Place", "Heat&Place")
+        return [Task(f"fake/{split}/door-{i}", TASK.goal, types[i % 2], "fake", "fake")
+                for i in range(6 if split == "train" else 3)]
+
+
+# The fake world registers itself like any environment package does: one call, nothing else.
+register(EnvSpec(name="fake", tasks=lambda _data: FakeTasks(),
+                 make=lambda max_steps: FakeEnv(max_steps=max_steps),
+                 task_types=("Pick&Place", "Heat&Place"), eval_split="test"))

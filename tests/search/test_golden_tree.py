@@ -27,6 +27,7 @@ def golden_search() -> dict:
     tree = MCTS(FakeEnv(max_steps=6), FakePolicy(MISLEADING, critic_value=0.8), cfg).search(TASK)
     data = tree.to_json()
     data["stats"] = {k: v for k, v in data["stats"].items() if k != "seconds"}
+    data["task"].pop("env", None)  # the fake task's env name is not the search's output
     data["B"] = [list(t.actions) for t in success_trajectories(tree)]
     data["P"] = [[list(p.state.actions), p.chosen, p.rejected, p.q_chosen, p.q_rejected]
                  for p in preference_pairs(tree, 0.0, 1)]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from mctsep.config import train_preset
+from mctsep.policy.backends.hf.loading import ensure_default_model, load_model
 from mctsep.policy.base import PolicyError
-from mctsep.policy.loading import ensure_default_model, load_model
 from mctsep.train.sft import train_sft
 from tests.train.conftest import sft_rows
 

@@ -15,7 +15,7 @@ import yaml
 
 from mctsep.config import RunConfig
 from mctsep.train.dpo import train_dpo
-from mctsep.train.evaluate import flips, preference_metrics
+from mctsep.train.preference import flips, preference_metrics
 
 
 def read(path: Path) -> list[dict]:

@@ -8,7 +8,16 @@ import click
 import typer
 from rich.console import Console
 
-from mctsep.cli import audit_cmd, data_cmd, envs_cmd, eval_cmd, report_cmd, run_cmd, search_cmd
+from mctsep.cli import (
+    audit_cmd,
+    config_cmd,
+    data_cmd,
+    envs_cmd,
+    eval_cmd,
+    report_cmd,
+    run_cmd,
+    search_cmd,
+)
 from mctsep.cli.errors import user_errors
 
 app = typer.Typer(
@@ -27,6 +36,7 @@ app.command("verify")(search_cmd.verify)
 app.command("eval")(eval_cmd.evaluate)
 app.command("report")(report_cmd.report)
 app.command("audit")(audit_cmd.audit)
+app.command("config")(config_cmd.config)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,13 +9,14 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from mctsep.atomic import write_json
 from mctsep.cli.progress import task_progress
+from mctsep.cli.tables import print_table
 from mctsep.config import ConfigError
-from mctsep.envs.registry import ENV_NAMES, make_env, task_source
+from mctsep.core.atomic import write_json
+from mctsep.envs.registry import make_env, task_source
 
 if TYPE_CHECKING:
-    from mctsep.label_audit import PairAudit
+    from mctsep.analysis.label_audit import PairAudit
 
 console = Console()
 
@@ -23,14 +24,14 @@ console = Console()
 def audit(
     pairs: Path = typer.Argument(..., help="DPO rows: a search's dpo.jsonl (or .jsonl.gz)."),
     out: Path | None = typer.Option(None, "--out", help="Write every pair's verdict here."),
-    env: str = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}."),
+    env: str = typer.Option("alfworld", "--env", help="An environment with an oracle (alfworld)."),
     data: str | None = typer.Option(None, help="ALFWorld data folder (default: $ALFWORLD_DATA)."),
     preference: Path | None = typer.Option(
         None, help="An iteration's preference.json, when PAIRS is its dpo_heldout.jsonl: also "
         "report how often the policy before / after DPO ranks the planner's better action first."),
 ) -> None:
     """Replay each pair and ask the planner which action leaves the shorter plan."""
-    from mctsep import label_audit
+    from mctsep.analysis import label_audit
     from mctsep.train.datasets import read_jsonl
 
     if not pairs.is_file():
@@ -59,7 +60,7 @@ def audit(
         rate = "-" if r["agreement"] is None else f"{r['agreement']:.2f}"
         table.add_row(f"{r['margin']:.2f}", *(str(r[k]) for k in
                       ("pairs", "agree", "disagree", "tie")), rate)
-    console.print(table)
+    print_table(console, table)
     console.print("agreement = agree / (agree + disagree): ties are pairs whose two actions leave "
                   "plans of one length.", highlight=False)
     result = {"pairs": str(pairs), "overall": label_audit.counts(audits),
@@ -74,7 +75,7 @@ def audit(
 def _oracle(audits: list[PairAudit], preference: Path) -> dict[str, dict]:
     import json
 
-    from mctsep.label_audit import oracle_accuracy
+    from mctsep.analysis.label_audit import oracle_accuracy
 
     if not preference.is_file():
         raise ConfigError(f"{preference} not found: pass an iteration's preference.json")

@@ -16,7 +16,7 @@ def unpack(
     dest: Path = typer.Argument(..., help="Writable folder; becomes ALFWORLD_DATA."),
 ) -> None:
     """Unpack the ALFWorld archives once (a second call is a no-op)."""
-    from mctsep.data import unpack_alfworld
+    from mctsep.envs.alfworld.unpack import unpack_alfworld
 
     done = unpack_alfworld(source, dest)
     msg = f"unpacked {', '.join(done)}" if done else "already unpacked"

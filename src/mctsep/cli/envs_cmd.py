@@ -9,19 +9,33 @@ from rich.console import Console
 from rich.table import Table
 
 from mctsep.cli.progress import task_progress
-from mctsep.envs.alfworld import PAPER_TASK_TYPES
+from mctsep.cli.tables import print_table
+from mctsep.envs import registry
 from mctsep.envs.base import EnvError, Task
-from mctsep.envs.registry import ENV_NAMES, make_env, task_source
+from mctsep.envs.registry import make_env, task_source
 
 app = typer.Typer(help="Environments: list, play, check expert plans.", no_args_is_help=True)
 console = Console()
 
-EnvOpt = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}.")
-DataOpt = typer.Option(None, "--data", help="ALFWorld data folder (default: $ALFWORLD_DATA).")
+EnvOpt = typer.Option("alfworld", "--env", help="A registered environment (mctsep envs names).")
+DataOpt = typer.Option(None, "--data", help="The environment's data folder (ALFWorld: default "
+                       "$ALFWORLD_DATA).")
 
 
 def _select(tasks: list[Task], limit: int | None) -> list[Task]:
     return tasks if limit is None else tasks[:limit]
+
+
+@app.command("names")
+def names() -> None:
+    """The registered environments, their default splits and report columns."""
+    table = Table(title="environments")
+    for col in ("name", "train split", "eval split", "task types (report columns)"):
+        table.add_column(col)
+    for name in registry.names():
+        spec = registry.get(name)
+        table.add_row(name, spec.train_split, spec.eval_split, ", ".join(spec.task_types))
+    print_table(console, table)
 
 
 @app.command("list")
@@ -30,13 +44,14 @@ def list_tasks(env: str = EnvOpt, data: str | None = DataOpt) -> None:
     source = task_source(env, data)
     table = Table(title=f"{env} tasks")
     table.add_column("split")
-    for name in PAPER_TASK_TYPES:
+    columns = registry.get(env).task_types
+    for name in columns:
         table.add_column(name, justify="right")
     table.add_column("total", justify="right", style="bold")
     for split in source.splits():
         counts = Counter(t.task_type for t in source.tasks(split))
-        table.add_row(split, *(str(counts[n]) for n in PAPER_TASK_TYPES), str(sum(counts.values())))
-    console.print(table)
+        table.add_row(split, *(str(counts[n]) for n in columns), str(sum(counts.values())))
+    print_table(console, table)
 
 
 @app.command("expert")
@@ -67,11 +82,11 @@ def expert(
     table = Table(title=f"expert plans, {env} {split}")
     table.add_column("task type")
     table.add_column("solved / total", justify="right")
-    for name in PAPER_TASK_TYPES:
+    for name in registry.get(env).task_types:
         if total[name]:
             table.add_row(name, f"{solved[name]} / {total[name]}")
     table.add_row("all", f"{sum(solved.values())} / {sum(total.values())}", style="bold")
-    console.print(table)
+    print_table(console, table)
     for line in failures:
         console.print(f"[red]failed[/] {line}", highlight=False)
     if failures:

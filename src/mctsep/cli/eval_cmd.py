@@ -8,40 +8,53 @@ import typer
 from rich.console import Console
 from rich.markdown import Markdown
 
-from mctsep.atomic import atomic_open
+from mctsep.cli.options import CONFIG, SET, build_config
 from mctsep.cli.progress import task_progress
-from mctsep.config import ConfigError, PolicyConfig
-from mctsep.envs.registry import ENV_NAMES, make_env, task_source
+from mctsep.config import ConfigError
+from mctsep.core.atomic import atomic_open
 
 console = Console()
 
 
 def evaluate(
     out: Path = typer.Option(..., "--out", help="Results folder (an interrupted run resumes)."),
+    config: Path | None = CONFIG,
+    sets: list[str] = SET,
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
     adapter: str | None = typer.Option(None, help="LoRA adapter folder."),
-    env: str = typer.Option("alfworld", "--env", help=f"One of {', '.join(ENV_NAMES)}."),
-    split: str = typer.Option("valid_seen", help="Split to evaluate on."),
+    env: str | None = typer.Option(
+        None, "--env", help="A registered environment (default: alfworld)."
+    ),
+    split: str | None = typer.Option(None, help="Split to evaluate on (default: the env's)."),
     limit: int | None = typer.Option(None, help="The first N tasks of the split, in order."),
-    max_steps: int = typer.Option(50, help="Step cap per episode."),
+    max_steps: int | None = typer.Option(None, help="Step cap per episode (default: 50)."),
     decode: str = typer.Option("score", help="score (candidate scoring) or generate (free text)."),
-    data: str | None = typer.Option(None, help="ALFWorld data folder (default: $ALFWORLD_DATA)."),
+    data: str | None = typer.Option(
+        None, help="The environment's data folder (ALFWorld: default $ALFWORLD_DATA)."
+    ),
 ) -> None:
     """Evaluate a policy: success rate and steps per task type, as in the paper."""
-    from mctsep.eval import comparison_table
-    from mctsep.eval import evaluate as run_eval
-    from mctsep.policy.hf import HFPolicy
+    from mctsep.envs import registry
+    from mctsep.evaluate import comparison_table
+    from mctsep.evaluate import evaluate as run_eval
+    from mctsep.policy.factory import make_policy
 
     if decode not in ("score", "generate"):
         raise ConfigError(f"--decode must be 'score' or 'generate', not '{decode}'")
-    tasks = task_source(env, data).tasks(split)[:limit]
+    cfg = build_config(config, None, sets, env=env, flags={
+        "env.data_path": data, "env.max_steps": max_steps, "policy.model": model,
+        "policy.adapter": adapter,
+    })
+    spec = registry.get(cfg.env.name)
+    split = split or spec.eval_split
+    tasks = spec.tasks(cfg.env.data_path).tasks(split)[:limit]
     if not tasks:
         raise ConfigError(f"no tasks selected from split '{split}' (--limit {limit})")
     with console.status("loading the policy"):
-        policy = HFPolicy.from_config(PolicyConfig(model=model, adapter=adapter))
-    game = make_env(env, max_steps=max_steps)
-    meta = {"model": model or "SmolLM2-135M-Instruct", "adapter": adapter, "env": env,
-            "split": split, "decode": decode}
+        policy = make_policy(cfg.policy)
+    game = spec.make(cfg.env.max_steps)
+    meta = {"model": cfg.policy.model or "SmolLM2-135M-Instruct", "adapter": cfg.policy.adapter,
+            "env": cfg.env.name, "split": split, "decode": decode}
     wins = 0
     with task_progress(console) as bar:
         job = bar.add_task(f"eval on {split}", total=len(tasks))
@@ -51,9 +64,11 @@ def evaluate(
             wins += int(episode.won)
             bar.update(job, advance=1, description=f"eval on {split} ({wins} won)")
 
-        report = run_eval(tasks, game, policy, out, max_steps, decode, tick, meta)
+        report = run_eval(tasks, game, policy, out, cfg.env.max_steps, decode, tick, meta,
+                          columns=spec.task_types)
     console.print(Markdown((out / "eval.md").read_text()))
     with atomic_open(out / "comparison.md") as fh:
-        fh.write(comparison_table(report, "mctsep (this run)"))
-    console.print(f"episodes, eval.json, eval.md, comparison.md (next to the paper's rows) -> "
+        fh.write(comparison_table(report, "mctsep (this run)", spec.published,
+                                  spec.published_split))
+    console.print(f"episodes, eval.json, eval.md, comparison.md (next to published rows) -> "
                   f"{out}", highlight=False)

@@ -11,18 +11,18 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.options import CONFIG, SET, build_config
 from mctsep.cli.progress import task_progress
+from mctsep.cli.tables import print_table
 from mctsep.config import (
+    RUN_PRESETS,
     ConfigError,
-    EnvConfig,
-    LoopConfig,
-    PolicyConfig,
     RunConfig,
+    apply_overrides,
+    demo_config,
     load_yaml,
-    search_preset,
-    train_preset,
 )
-from mctsep.layout import RunLayout
+from mctsep.core.layout import RunLayout
 
 console = Console()
 
@@ -30,73 +30,62 @@ console = Console()
 def run(
     out: Path | None = typer.Option(None, "--out", help="New run folder."),
     resume: Path | None = typer.Option(None, "--resume", help="Continue this run folder."),
-    config: Path | None = typer.Option(None, "--config", help="RunConfig YAML."),
-    env: str | None = typer.Option(None, "--env", help="alfworld or generated."),
+    config: Path | None = CONFIG,
+    preset: str | None = typer.Option(
+        None, help=f"A whole run's preset: {', '.join(RUN_PRESETS)} (default: cpu)."
+    ),
+    sets: list[str] = SET,
+    env: str | None = typer.Option(
+        None, "--env", help="A registered environment (default: alfworld)."
+    ),
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
     iterations: int | None = typer.Option(None, help="T, the MCTS-EP iterations."),
-    search: str = typer.Option("paper", "--search-preset", help="Search budget: paper / tiny."),
-    train: str = typer.Option("cpu", "--train-preset", help="Training: paper / cpu / tiny."),
-    search_tasks: int | None = typer.Option(None, help="Tasks searched per iteration."),
-    expert_tasks: int | None = typer.Option(None, help="Expert walkthroughs for phase 1."),
-    eval_split: str | None = typer.Option(None, help="Split evaluated after each stage."),
-    eval_limit: int | None = typer.Option(None, help="Evaluate N tasks of it."),
     workers: int | None = typer.Option(None, min=1, help="Ray workers for search (1: no Ray)."),
     ray_address: str | None = typer.Option(
         None, help="An existing Ray cluster ('auto' or host:port); default: a local Ray."
     ),
-    task_timeout: float | None = typer.Option(
-        None, help="Seconds before a worker's search is stopped and retried once."
-    ),
-    gpus_per_worker: float | None = typer.Option(None, help="GPUs per search worker."),
-    threads_per_worker: int | None = typer.Option(
-        None, min=1, help="Torch threads per search worker (default: the cores split evenly)."
-    ),
 ) -> None:
     """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
 
-    The parallel options also apply with --resume: where the searches run does not change
-    what they find, so a run started on a laptop can be continued on a cluster."""
-    scale = {"workers": workers, "ray_address": ray_address, "task_timeout": task_timeout,
-             "gpus_per_worker": gpus_per_worker, "threads_per_worker": threads_per_worker}
+    With --resume, only parallel.* may change (--workers, --ray-address, --set parallel.X=...):
+    where the searches run does not change what they find, so a run started on a laptop can be
+    continued on a cluster."""
+    scale = {"parallel.workers": workers, "parallel.ray_address": ray_address}
     if resume is not None:
-        from mctsep.loop import load_config
+        from mctsep.pipeline import load_config
 
+        if config is not None or preset is not None or env or model or iterations:
+            raise ConfigError("--resume continues a run with its own config.yaml: drop --config, "
+                              "--preset, --env, --model and --iterations (or start a new --out)")
+        bad = [s for s in sets if not s.startswith("parallel.")]
+        if bad:
+            raise ConfigError(f"--resume with --set {bad[0]}: only parallel.* may change when "
+                              "a run continues (start a new --out to change the rest)")
         cfg, root = load_config(resume), resume
-        _apply(cfg, {f"parallel.{k}": v for k, v in scale.items()})
+        cfg = apply_overrides(cfg, {k: v for k, v in scale.items() if v is not None},
+                              where="option")
+        cfg = apply_overrides(cfg, sets) if sets else cfg
     else:
         if out is None:
             raise ConfigError("give --out DIR for a new run, or --resume DIR to continue one")
         if RunLayout(out).config.exists():
             raise ConfigError(f"{out} already holds a run: continue it with --resume {out}")
-        cfg = load_yaml(config, RunConfig) if config else RunConfig(
-            search=search_preset(search), train=train_preset(train)
-        )
-        _apply(cfg, {
-            "env.name": env, "policy.model": model, "loop.iterations": iterations,
-            "loop.search_tasks": search_tasks, "loop.expert_tasks": expert_tasks,
-            "loop.eval_split": eval_split, "loop.eval_limit": eval_limit,
-            **{f"parallel.{k}": v for k, v in scale.items()},
+        cfg = build_config(config, preset, sets, default_preset="cpu", env=env, flags={
+            "policy.model": model, "loop.iterations": iterations, **scale,
         })
         root = out
     execute(cfg, root)
 
 
-def _apply(cfg: RunConfig, overrides: dict[str, object]) -> None:
-    for key, value in overrides.items():
-        if value is not None:
-            section, name = key.split(".")
-            setattr(getattr(cfg, section), name, value)
-
-
 def execute(cfg: RunConfig, root: Path) -> None:
-    from mctsep.loop import Pipeline
+    from mctsep.pipeline import Pipeline
 
     start = time.perf_counter()
     with task_progress(console) as bars:
         pipeline = Pipeline(cfg, root, say=lambda m: bars.console.print(m, highlight=False),
                             bars=bars)
         pipeline.run()
-    console.print(stage_table(root))
+    print_table(console, stage_table(root))
     try:
         from mctsep.report import build_report
 
@@ -142,27 +131,6 @@ def stage_table(root: Path) -> Table:
             "-" if won is None else f"{won:.1f}", b, p, acc,
         )
     return table
-
-
-def demo_config(env: str) -> RunConfig:
-    """Sized to finish within 15 minutes on a 2-core CPU with SmolLM2-135M: 6 evaluation tasks
-    (one per type) capped at 15 steps, 64 expert walkthroughs (one {"messages"} row each, as
-    configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations on 2 tasks
-    (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference in
-    bfloat16 (2.4x faster on an AMX CPU: benchmarks/policy_speed.py)."""
-    split_eval = "valid_seen" if env == "alfworld" else "test"
-    return RunConfig(
-        env=EnvConfig(name=env, max_steps=15),
-        policy=PolicyConfig(list_candidates=False, dtype="bfloat16"),
-        search=search_preset("paper", max_steps=8, max_depth=5, prior_temperature=10.0),
-        # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows
-        train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
-                           max_length=2048),
-        loop=LoopConfig(
-            iterations=1, expert_split="train", expert_tasks=64, search_split="train",
-            search_tasks=2, eval_split=split_eval, eval_limit=6, eval_sample="stratified",
-        ),
-    )
 
 
 def demo(

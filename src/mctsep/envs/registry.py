@@ -1,31 +1,108 @@
-"""Names on the command line -> task sources and environments, in one place."""
+"""Environment names -> everything the layers above need to know about an environment.
+
+An environment registers one ``EnvSpec``: how to list its tasks, how to build an engine, which
+task types its reports have as columns (in order), how its per-task files are named, how a task
+written on another machine is found on this one, and the published rows its results sit beside.
+Search, collection, the pipeline and evaluation read only this, so a new environment is one new
+package under ``envs/`` plus one ``register`` call, and nothing else changes.
+
+Built-in environments register when their package is imported; ``get`` imports them on first
+use (``BUILTIN``), so listing names costs no engine import.
+"""
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from mctsep.envs.base import EnvError, TaskSource
+from mctsep.core.errors import EnvError
+from mctsep.core.types import Task
+from mctsep.envs.base import Env, TaskSource
 
-ENV_NAMES = ("alfworld", "generated")
+# name -> the module whose import registers it
+BUILTIN: dict[str, str] = {
+    "alfworld": "mctsep.envs.alfworld",
+    "generated": "mctsep.envs.alfworld",
+}
+
+
+def generic_slug(task: Task) -> str:
+    return task.id.replace("/", "__")
+
+
+def same_task(task: Task, data_path: str | Path | None) -> Task:
+    return task
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """One registered environment.
+
+    ``tasks(data_path)`` builds its task source; ``make(max_steps)`` one engine instance;
+    ``task_types`` are the report's columns in order; ``slug(task)`` a file name for a task's
+    outputs; ``resolve(task, data_path)`` finds a task written elsewhere on this machine;
+    ``published`` holds rows of other methods' results for comparison tables (dicts with
+    method, model, split, attempts, success, steps: one value per column, "All" first);
+    ``splits`` names the default train and evaluation splits.
+    """
+
+    name: str
+    tasks: Callable[[str | Path | None], TaskSource]
+    make: Callable[[int], Env]
+    task_types: tuple[str, ...]
+    train_split: str = "train"
+    eval_split: str = "test"
+    slug: Callable[[Task], str] = generic_slug
+    resolve: Callable[[Task, str | Path | None], Task] = same_task
+    published: tuple[dict[str, Any], ...] = field(default=())
+    published_split: str = ""
+
+
+_REGISTRY: dict[str, EnvSpec] = {}
+
+
+def register(spec: EnvSpec) -> EnvSpec:
+    """Make ``spec`` available under ``spec.name`` (again: the newer registration wins)."""
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def names() -> list[str]:
+    return sorted({*BUILTIN, *_REGISTRY})
+
+
+def get(name: str) -> EnvSpec:
+    if name not in _REGISTRY and name in BUILTIN:
+        importlib.import_module(BUILTIN[name])
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        known = ", ".join(names())
+        raise EnvError(f"unknown environment '{name}': choose one of {known}") from None
 
 
 def task_source(env: str, data_path: str | Path | None = None) -> TaskSource:
-    """``alfworld``: the real games under ALFWORLD_DATA; ``generated``: the embedded games."""
-    if env == "alfworld":
-        from mctsep.envs.alfworld import AlfworldTasks
-
-        return AlfworldTasks(data_path)
-    if env == "generated":
-        from mctsep.envs.generated import GeneratedTasks
-
-        return GeneratedTasks()
-    raise EnvError(f"unknown environment '{env}': choose one of {', '.join(ENV_NAMES)}")
+    return get(env).tasks(data_path)
 
 
-def make_env(env: str, max_steps: int = 50):
-    """Both sources play on the real ALFWorld engine (generated games are ALFWorld games)."""
-    if env not in ENV_NAMES:
-        raise EnvError(f"unknown environment '{env}': choose one of {', '.join(ENV_NAMES)}")
-    from mctsep.envs.alfworld import AlfworldEnv
+def make_env(env: str, max_steps: int = 50) -> Env:
+    return get(env).make(max_steps)
 
-    return AlfworldEnv(max_steps=max_steps)
+
+def engine_of(task: Task) -> EnvSpec:
+    """The spec whose engine plays ``task`` (its ``env`` field)."""
+    return get(task.env)
+
+
+def slug_of(task: Task) -> str:
+    """The file name (without suffix) of a task's trees, episodes and pages."""
+    return engine_of(task).slug(task)
+
+
+def resolve_task(raw: dict[str, Any] | Task, data_path: str | Path | None = None) -> Task:
+    """A task written on another machine (a dict from a tree or row file), found here."""
+    task = raw if isinstance(raw, Task) else Task(**raw)
+    return engine_of(task).resolve(task, data_path)

@@ -1,8 +1,8 @@
 """The model: action priors, greedy action, critic. Knows prompts and models, never trees.
 
 Importing this package is cheap (no torch, no transformers): ``search/`` uses the protocol from
-``mctsep.policy.base``. The transformers backend is ``mctsep.policy.hf.HFPolicy``; model loading
-and the one-time GGUF conversion live in ``mctsep.policy.loading``.
+``mctsep.policy.base``; ``policy.factory.make_policy`` builds the configured backend (the
+transformers one: ``policy.backends.hf``, with model loading and the GGUF conversion).
 """
 
 from mctsep.policy.base import GenerativePolicy, Policy, PolicyError, PolicyStats, greedy

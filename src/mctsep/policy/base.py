@@ -11,11 +11,8 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Protocol, runtime_checkable
 
-from mctsep.state import State
-
-
-class PolicyError(Exception):
-    """A problem with the user's model set-up (path, adapter, config): one line naming the fix."""
+from mctsep.core.errors import PolicyError  # noqa: F401  (re-exported)
+from mctsep.core.state import State
 
 
 @runtime_checkable

@@ -38,8 +38,8 @@ from functools import lru_cache
 from typing import Any, Protocol
 
 from mctsep.config import PolicyConfig
+from mctsep.core.state import State
 from mctsep.policy.base import PolicyError
-from mctsep.state import State
 
 # Verbatim from the paper's appendix (Text-Only Prompt); the LaTeX itemize became "- " lines.
 SYSTEM_PROMPT = (

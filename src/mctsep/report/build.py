@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from mctsep import __version__
-from mctsep.atomic import atomic_open
-from mctsep.eval import PAPER_ROWS, comparison_table, markdown_table
+from mctsep.core.atomic import atomic_open
+from mctsep.evaluate.tables import comparison_table, markdown_table
 from mctsep.report.data import Iteration, Run, load_run
 from mctsep.report.html import esc, markdown_to_html, note, page, parse_markdown_table, table
 from mctsep.report.html import yes_no as yn
@@ -136,23 +136,24 @@ def _evaluation(run: Run, plot: Plot) -> str:
         parts.append(f"<h3>{esc(stage.label)}</h3>")
         parts.append(markdown_to_html(markdown_table(stage.report)))  # type: ignore[arg-type]
     parts.append("<h3>Comparison with the paper (Tables 1-2)</h3>")
-    parts.append(_comparison(stages))
+    parts.append(_comparison(stages, *run.published()))
     return _section("evaluation", *parts)
 
 
-def _comparison(stages: list[Any]) -> str:
-    """Every stage's rows, then the paper's rows once (from ``eval.comparison_table``).
+def _comparison(stages: list[Any], published: Any = (), published_split: str = "") -> str:
+    """Every stage's rows, then the published rows once (``evaluate.comparison_table``).
 
     Model, split and attempts go under the method's name, in small type: as separate columns
     they push the per-type numbers off a laptop screen.
     """
-    paper_methods = {r["method"] for r in PAPER_ROWS}
+    paper_methods = {r["method"] for r in published}
     header: list[str] = []
     ours: list[list[str]] = []
     paper: list[list[str]] = []
     for stage in stages:
         header, rows = parse_markdown_table(
-            comparison_table(stage.report, f"mctsep {stage.label}").splitlines())
+            comparison_table(stage.report, f"mctsep {stage.label}", published,
+                             published_split).splitlines())
         ours += [r for r in rows if r[0] not in paper_methods]
         paper = [r for r in rows if r[0] in paper_methods]
     body = []

@@ -13,8 +13,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from mctsep.config import ConfigError
-from mctsep.layout import RunLayout
+from mctsep.core.errors import EnvError
+from mctsep.core.layout import RunLayout
 
 
 @dataclass
@@ -55,6 +58,30 @@ class Run:
     stages: list[Stage]
     iterations: list[Iteration]
     problems: list[str] = field(default_factory=list)
+
+    @property
+    def env_name(self) -> str | None:
+        """The environment named in config.yaml (``env: {name: ...}``, or a bare ``env: name``)."""
+        try:
+            data = yaml.safe_load(self.config_text or "") or {}
+        except yaml.YAMLError:
+            return None
+        env = data.get("env") if isinstance(data, dict) else None
+        if isinstance(env, dict):
+            env = env.get("name", "alfworld")  # EnvConfig's default name
+        return env if isinstance(env, str) else None
+
+    def published(self) -> tuple[tuple[dict[str, Any], ...], str]:
+        """The environment's published rows and their split, for comparisons (none if unknown)."""
+        from mctsep.envs import registry
+
+        if self.env_name is None:
+            return (), ""
+        try:
+            spec = registry.get(self.env_name)
+        except EnvError:
+            return (), ""
+        return spec.published, spec.published_split
 
 
 def check_run_dir(root: Path) -> RunLayout:

@@ -204,7 +204,7 @@ def yes_no(flag: bool) -> str:
     return "<span class=\"yes\">yes</span>" if flag else "<span class=\"no\">no</span>"
 
 
-# --- the markdown that mctsep.eval writes, as HTML -------------------------------------------
+# --- the markdown that mctsep.evaluate writes, as HTML ------------------------------------
 
 _BOLD = re.compile(r"\*\*(.+?)\*\*")
 
@@ -217,7 +217,7 @@ def parse_markdown_table(lines: Sequence[str]) -> tuple[list[str], list[list[str
 
 
 def markdown_to_html(text: str, row_class: dict[str, str] | None = None) -> str:
-    """The subset ``mctsep.eval`` emits: paragraphs with **bold**, and pipe tables.
+    """The subset ``mctsep.evaluate.play`` emits: paragraphs with **bold**, and pipe tables.
 
     ``row_class`` maps a row's first cell to a CSS class (to highlight our rows among the
     paper's). Reusing the markdown keeps the report and ``eval.md`` from ever disagreeing.

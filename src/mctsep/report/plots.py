@@ -21,12 +21,10 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from mctsep.eval import PAPER_ROWS
 from mctsep.report.data import Iteration, Run, log_series
 
 COLOURS = ["#2f6fdb", "#e8710a", "#1f8a4c", "#b42318", "#7b4fd1", "#8a6400", "#0e7c86",
            "#c2185b", "#5d6b82", "#3b9c3b"]
-PAPER_MCTSEP = next(r for r in PAPER_ROWS if r["method"].startswith("MCTS-EP"))
 
 
 @dataclass(frozen=True)
@@ -98,8 +96,11 @@ def eval_plot(run: Run, out: Path) -> Plot:
     for xi, r, g in zip(x, rate, overall, strict=True):
         ax_s.annotate(f"{r:.2f}\n({g.get('successes', '?')}/{g.get('tasks', '?')})", (xi, r),
                       textcoords="offset points", xytext=(12, -4), fontsize=8.5, va="center")
-    ax_s.axhline(PAPER_MCTSEP["success"][0], ls="--", color="#667085", lw=1,
-                 label=f"paper MCTS-EP ({PAPER_MCTSEP['success'][0]:.2f}, valid_unseen)")
+    rows, split = run.published()
+    paper = next((r for r in rows if r["method"].startswith("MCTS-EP")), None)
+    if paper:
+        ax_s.axhline(paper["success"][0], ls="--", color="#667085", lw=1,
+                     label=f"paper MCTS-EP ({paper['success'][0]:.2f}, {split.split()[0]})")
     ax_s.set_ylim(-0.02, 1.05)
     ax_s.set_ylabel("success rate")
     ax_s.set_title("Success rate (one attempt per task)")
@@ -107,8 +108,9 @@ def eval_plot(run: Run, out: Path) -> Plot:
     steps_won = [g.get("steps_successes") for g in overall]
     ax_t.plot(x, [_nan(v) for v in steps_all], "o-", color=colour(1), lw=2, label="all tasks")
     ax_t.plot(x, [_nan(v) for v in steps_won], "s--", color=colour(2), lw=2, label="successes")
-    ax_t.axhline(PAPER_MCTSEP["steps"][0], ls="--", color="#667085", lw=1,
-                 label=f"paper MCTS-EP ({PAPER_MCTSEP['steps'][0]:.1f})")
+    if paper and paper.get("steps"):
+        ax_t.axhline(paper["steps"][0], ls="--", color="#667085", lw=1,
+                     label=f"paper MCTS-EP ({paper['steps'][0]:.1f})")
     ax_t.set_ylim(bottom=0)
     ax_t.set_ylabel("average steps")
     ax_t.set_title("Average steps per episode")

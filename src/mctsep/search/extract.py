@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mctsep.core.state import State
 from mctsep.envs.base import Task
 from mctsep.search.tree import Tree
-from mctsep.state import State
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,9 +12,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mctsep.atomic import write_json
+from mctsep.core.atomic import write_json
+from mctsep.core.state import State
 from mctsep.envs.base import Snapshot, Task
-from mctsep.state import State
 
 ROOT = 0
 

@@ -8,7 +8,7 @@ place, so a crash could leave half an adapter where a resumed run would trust it
 
 from __future__ import annotations
 
-import mctsep.offline  # noqa: F401  (first: no network for transformers / huggingface_hub)
+import mctsep.core.offline  # noqa: F401  (first: no network for transformers / huggingface_hub)
 
 # isort: split
 
@@ -33,9 +33,10 @@ from transformers import (
     TrainerCallback,
 )
 
-import mctsep.policy.loading as loading
-from mctsep.atomic import write_json
+import mctsep.policy.backends.hf.loading as loading
 from mctsep.config import TrainConfig
+from mctsep.core.atomic import write_json
+from mctsep.core.errors import TrainError  # noqa: F401  (re-exported)
 from mctsep.policy.base import PolicyError
 
 log = logging.getLogger(__name__)
@@ -45,8 +46,6 @@ LOG_FILE = "training_log.json"
 _ROLES = {"system", "user", "assistant"}
 
 
-class TrainError(Exception):
-    """Bad training input (rows, base model, adapter) or a failed stage; the message is one line."""
 
 
 @dataclass

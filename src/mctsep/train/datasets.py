@@ -25,11 +25,11 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from mctsep.atomic import atomic_open
 from mctsep.config import PolicyConfig
+from mctsep.core.atomic import atomic_open
+from mctsep.core.state import State
 from mctsep.policy.prompts import messages
 from mctsep.search.extract import Preference, Trajectory
-from mctsep.state import State
 
 
 def _assistant(text: str) -> list[dict[str, str]]:

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from mctsep.core.state import State
 from mctsep.envs.base import Env, Task
 from mctsep.search.extract import Trajectory
-from mctsep.state import State
 
 
 def expert_trajectories(

@@ -20,12 +20,13 @@ from typing import Any
 
 import yaml
 
-from mctsep.atomic import atomic_open, write_json
 from mctsep.config import ConfigError, RunConfig
+from mctsep.core.atomic import atomic_open, write_json
+from mctsep.core.layout import RunLayout
+from mctsep.core.sampling import stratified
+from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
-from mctsep.envs.registry import make_env, task_source
-from mctsep.layout import RunLayout
-from mctsep.sampling import stratified
+from mctsep.envs.registry import make_env, slug_of, task_source
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import expert_trajectories
 
@@ -38,6 +39,7 @@ def save_config(cfg: RunConfig, layout: RunLayout) -> None:
 
 
 def load_config(root: Path) -> RunConfig:
+    """A run folder's config.yaml (older folders' renamed keys are read as the new ones)."""
     from mctsep.config import load_yaml
 
     path = RunLayout(root).config
@@ -66,7 +68,7 @@ class Pipeline:
         self.bars = bars  # a rich Progress (or None) shared by the long stages
         self.source = task_source(cfg.env.name, cfg.env.data_path)
         self._env: Env | None = None
-        from mctsep.policy.loading import resolve_model_path
+        from mctsep.policy.backends.hf.loading import resolve_model_path
 
         self.base_model = str(resolve_model_path(cfg.policy.model))
 
@@ -113,7 +115,7 @@ class Pipeline:
         write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
 
     def search(self, i: int) -> None:
-        from mctsep.collect import collect_with, make_searcher, read_failures
+        from mctsep.collect import collect, make_searcher, read_failures
 
         out = self.layout.search(i)
         if (out / "summary.json").exists():
@@ -124,12 +126,11 @@ class Pipeline:
         adapter = self.layout.adapter(i - 1)
         cfg = self.cfg
         searcher = make_searcher(
-            cfg.parallel, cfg.env.name, cfg.env.max_steps,
-            cfg.policy.model_copy(update={"adapter": str(adapter)}), cfg.search,
-            local=lambda: (self.env, self._policy(adapter)), data_path=cfg.env.data_path,
+            cfg.env, cfg.policy.model_copy(update={"adapter": str(adapter)}), cfg.search,
+            cfg.parallel, build_policy=lambda _cfg: self._policy(adapter), engine=self.env,
         )
         job = self.bars.add_task(f"iter {i}: search", total=len(tasks)) if self.bars else None
-        yields = collect_with(
+        yields = collect(
             searcher, tasks, self.cfg.search, self.cfg.policy, out,
             on_task=(lambda _y: self.bars.advance(job)) if self.bars else None,
         )
@@ -160,7 +161,7 @@ class Pipeline:
 
     def dpo_on_p(self, i: int) -> None:
         from mctsep.train.dpo import train_dpo
-        from mctsep.train.evaluate import preference_metrics, preference_record
+        from mctsep.train.preference import preference_metrics, preference_record
 
         out = self.layout.adapter(i)
         if out.exists():
@@ -189,7 +190,7 @@ class Pipeline:
                      f"({changed['to_right']} rows became right, {changed['to_wrong']} wrong)")
 
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
-        from mctsep.eval import evaluate
+        from mctsep.evaluate import evaluate
 
         if (out / "eval.json").exists() and _all_played(out, self.eval_tasks()):
             import json
@@ -203,6 +204,7 @@ class Pipeline:
                 "env": self.cfg.env.name, "split": self.cfg.loop.eval_split}
         report = evaluate(
             tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
+            columns=registry.get(self.cfg.env.name).task_types,
             on_episode=(lambda _e, _r: self.bars.advance(job)) if self.bars else None,
         )
         del policy
@@ -232,12 +234,12 @@ class Pipeline:
         return [ProgressCallback(self.bars, label)] if self.bars else None
 
     def _policy(self, adapter: Path | None):
-        from mctsep.policy.hf import HFPolicy
+        from mctsep.policy.factory import make_policy
 
         if self.policy_factory is not None:
             return self.policy_factory(adapter)
         update = {"adapter": str(adapter) if adapter else None}
-        return HFPolicy.from_config(self.cfg.policy.model_copy(update=update))
+        return make_policy(self.cfg.policy.model_copy(update=update))
 
 
 def split_by_task(
@@ -260,7 +262,7 @@ def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]]) -> d
 
 
 def _all_played(out: Path, tasks: list[Task]) -> bool:
-    return all((out / "episodes" / f"{t.slug}.json").exists() for t in tasks)
+    return all((out / "episodes" / f"{slug_of(t)}.json").exists() for t in tasks)
 
 
 def _copy_adapter(src: Path, dst: Path) -> None:

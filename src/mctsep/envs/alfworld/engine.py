@@ -12,230 +12,22 @@ from __future__ import annotations
 
 import ctypes
 import itertools
-import json
 import os
-import re
 from collections import Counter, defaultdict
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
 
-from mctsep.envs.base import (
-    PROGRESS_DONE,
-    PROGRESS_NONE,
-    PROGRESS_PARTIAL,
-    EnvError,
-    Snapshot,
-    Step,
-    Task,
-)
-
-GAMES_DIR = "json_2.1.1"
-KNOWN_SPLITS = ("train", "valid_train", "valid_seen", "valid_unseen")
-GENERATED_PREFIX = "generated:"
-
-# ALFWorld folder prefix -> the paper's column names (Tables 1-2), in the paper's column order.
-TASK_TYPES: dict[str, str] = {
-    "pick_and_place_simple": "Pick&Place",
-    "pick_clean_then_place_in_recep": "Clean&Place",
-    "pick_heat_then_place_in_recep": "Heat&Place",
-    "pick_cool_then_place_in_recep": "Cool&Place",
-    "look_at_obj_in_light": "Look-in-Light",
-    "pick_two_obj_and_place": "Pick-2&Place",
-}
-PAPER_TASK_TYPES: tuple[str, ...] = tuple(TASK_TYPES.values())
-
-_GOAL_RE = re.compile(r'"Your task is to: ([^"]*?)\.?"')
-_TASK_LINE = "Your task is to: "
-
-
-def data_root(data_path: str | Path | None = None) -> Path:
-    """The ALFWorld data folder: the argument, else $ALFWORLD_DATA; errors name the fix."""
-    raw = data_path if data_path is not None else os.environ.get("ALFWORLD_DATA")
-    if not raw:
-        raise EnvError(
-            "ALFWORLD_DATA is not set: point it at the folder that holds json_2.1.1/ "
-            "(e.g. `mctsep data unpack ../shared/alfworld ~/.cache/mctsep/alfworld` then "
-            "`export ALFWORLD_DATA=~/.cache/mctsep/alfworld`)"
-        )
-    root = Path(raw).expanduser()
-    if not (root / GAMES_DIR).is_dir():
-        raise EnvError(
-            f"{root} has no {GAMES_DIR}/ folder: ALFWORLD_DATA must point at the folder that "
-            f"contains {GAMES_DIR}/<split>/ (unpack the ALFWorld archives there)"
-        )
-    return root
-
-
-def task_type_of(folder_name: str) -> str:
-    prefix = folder_name.split("-", 1)[0]
-    try:
-        return TASK_TYPES[prefix]
-    except KeyError:
-        raise EnvError(
-            f"unknown ALFWorld task folder '{folder_name}': expected a name starting with one "
-            f"of {', '.join(TASK_TYPES)}"
-        ) from None
-
-
-def read_game_file(path: Path) -> dict[str, Any]:
-    """Parse a ``game.tw-pddl`` file, with an error that names the file when it is broken."""
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise EnvError(f"game file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise EnvError(
-            f"corrupt game file {path}: not valid JSON ({exc}); re-unpack the ALFWorld archive"
-        ) from None
-    missing = [k for k in ("pddl_domain", "grammar", "pddl_problem") if k not in data]
-    if not isinstance(data, dict) or missing:
-        raise EnvError(
-            f"corrupt game file {path}: missing {', '.join(missing) or 'content'}; "
-            "re-unpack the ALFWorld archive"
-        )
-    return data
-
-
-def goal_of(game: dict[str, Any], where: str) -> str:
-    match = _GOAL_RE.search(game["grammar"])
-    if not match:
-        raise EnvError(f"corrupt game file {where}: its grammar has no 'Your task is to:' line")
-    return match.group(1)
-
-
-class AlfworldTasks:
-    """The games of ``$ALFWORLD_DATA/json_2.1.1/<split>/``, solvable ones only, in sorted order.
-
-    Like ALFWorld's own loader it skips games not marked solvable and the 'movable' / 'Sliced'
-    variants, so the counts match the benchmark's (140 valid_seen, 200 valid_train).
-    """
-
-    def __init__(self, data_path: str | Path | None = None) -> None:
-        self.root = data_root(data_path)
-        self._cache: dict[str, list[Task]] = {}
-
-    def splits(self) -> list[str]:
-        base = self.root / GAMES_DIR
-        return [s for s in KNOWN_SPLITS if (base / s).is_dir()]
-
-    def tasks(self, split: str) -> list[Task]:
-        if split not in self._cache:
-            self._cache[split] = self._scan(split)
-        return list(self._cache[split])
-
-    def _scan(self, split: str) -> list[Task]:
-        folder = self.root / GAMES_DIR / split
-        if split not in KNOWN_SPLITS or not folder.is_dir():
-            have = ", ".join(self.splits()) or "none"
-            raise EnvError(
-                f"no ALFWorld split '{split}' under {self.root / GAMES_DIR} (available: {have}); "
-                f"choose one of {', '.join(KNOWN_SPLITS)}"
-            )
-        tasks = []
-        for path in sorted(folder.glob("*/*/game.tw-pddl")):
-            task_folder = path.parent.parent.name
-            if "movable" in task_folder or "Sliced" in task_folder:
-                continue
-            game = read_game_file(path)
-            if not game.get("solvable", False):
-                continue
-            rel = path.relative_to(self.root).as_posix()
-            tasks.append(
-                Task(
-                    id=rel,
-                    goal=goal_of(game, str(path)),
-                    task_type=task_type_of(task_folder),
-                    source=str(path),
-                )
-            )
-        return tasks
-
-
-# --- progress: the paper's partial-completion reward, read off the PDDL goal -------------------
-
-
-@dataclass(frozen=True, slots=True)
-class GoalSpec:
-    """What the goal asks for, in the lower-case names the engine's facts use."""
-
-    kind: str  # one of TASK_TYPES' keys
-    object_type: str  # e.g. "appletype"
-    receptacle_type: str | None  # e.g. "diningtabletype"; None for look tasks
-    transform: str | None  # "isclean" / "ishot" / "iscool"
-
-
-_TRANSFORMS = {"iscool": "pick_cool", "ishot": "pick_heat", "isclean": "pick_clean"}
-
-
-def parse_goal(pddl_problem: str) -> GoalSpec:
-    goal = pddl_problem[pddl_problem.find("(:goal") :].lower()
-    obj_types = re.findall(r"\(objecttype \?\w+ (\w+)\)", goal)
-    recep_types = re.findall(r"\(receptacletype \?\w+ (\w+)\)", goal)
-    transform = next((t for t in _TRANSFORMS if f"({t} " in goal), None)
-    if "(istoggled" in goal:
-        # look_at_obj_in_light: objectType constraints name the lamp and the object to hold.
-        held = re.search(r"\(objecttype \?(\w+) (\w+)\)\s*\(holds", goal)
-        target = held.group(2) if held else obj_types[-1]
-        return GoalSpec("look_at_obj_in_light", target, None, None)
-    if not obj_types or not recep_types:
-        raise EnvError("unsupported PDDL goal: no objectType / receptacleType constraint found")
-    if transform:
-        kind = f"{_TRANSFORMS[transform]}_then_place_in_recep"
-    elif len(obj_types) >= 2 and "(not (= " in goal:
-        kind = "pick_two_obj_and_place"
-    else:
-        kind = "pick_and_place_simple"
-    return GoalSpec(kind, obj_types[0], recep_types[0], transform)
-
-
-def progress_of(facts: list[Any], goal: GoalSpec, won: bool) -> float:
-    """r_o: 1 when won; 0.5 when a goal condition short of the whole goal holds; else 0.
-
-    Partial means, per task type:
-    - Pick&Place: an object of the target type is held.
-    - Clean/Heat/Cool&Place: an object of the target type is held, or already has the required
-      property (clean / hot / cool) wherever it is.
-    - Pick-2&Place: an object of the target type is held, or one already lies in a receptacle of
-      the target type.
-    - Look-in-Light: an object of the target type is held (the lamp is the other condition).
-    """
-    if won:
-        return PROGRESS_DONE
-    types: dict[str, str] = {}
-    held: set[str] = set()
-    flagged: set[str] = set()
-    inside: list[tuple[str, str]] = []
-    for fact in facts:
-        name = fact.name
-        args = [v.name for v in fact.arguments]
-        if name in ("objecttype", "receptacletype"):
-            types[args[0]] = args[1]
-        elif name == "holds":
-            held.add(args[1])
-        elif name == goal.transform:
-            flagged.add(args[0])
-        elif name == "inreceptacle":
-            inside.append((args[0], args[1]))
-    targets = {o for o, t in types.items() if t == goal.object_type}
-    if targets & held:
-        return PROGRESS_PARTIAL
-    if goal.transform and targets & flagged:
-        return PROGRESS_PARTIAL
-    if goal.kind == "pick_two_obj_and_place" and any(
-        o in targets and types.get(r) == goal.receptacle_type for o, r in inside
-    ):
-        return PROGRESS_PARTIAL
-    return PROGRESS_NONE
-
-
-# --- the environment ---------------------------------------------------------------------------
+from mctsep.core.errors import EnvError
+from mctsep.core.types import PROGRESS_NONE, Snapshot, Step, Task
+from mctsep.envs.alfworld.progress import GoalSpec, parse_goal, progress_of
+from mctsep.envs.alfworld.tasks import GENERATED_PREFIX, read_game_file
 
 
 @cache
 def _generated_game(seed: int) -> dict[str, Any]:
-    from mctsep.envs.generated import game_data
+    from mctsep.envs.alfworld.generated import game_data
 
     return game_data(seed)
 
@@ -303,9 +95,9 @@ class AlfworldEnv:
 
         AlfredDemangler, AlfredInfos = _alfworld_wrappers()
 
-        from mctsep.envs import engine_speedups
+        from mctsep.envs.alfworld import speedups
 
-        engine_speedups.install()
+        speedups.install()
         self.max_steps = max_steps
         infos = textworld.EnvInfos(won=True, admissible_commands=True, extras=["gamefile"])
         self._pddl = PddlEnv(infos)
@@ -399,8 +191,9 @@ class AlfworldEnv:
 
         Why: the planner sees the whole state (where every object is), so the plan's length is
         an oracle's value of a state, against which MCTS's preference labels can be checked
-        (``mctsep.label_audit``). It is ALFWorld's own planner expert (``policy_commands``),
-        asked for the length only. None: no plan exists (the goal became unreachable).
+        (``mctsep.analysis.label_audit``). It is ALFWorld's own planner expert
+        (``policy_commands``), asked for the length only. None: no plan exists (the goal
+        became unreachable).
         """
         if self._task is None:
             raise RuntimeError("planner_steps() before reset(): call reset(task) first")
@@ -408,6 +201,10 @@ class AlfworldEnv:
             return 0
         plan = self._pddl._pddl_state.replan(self._pddl._entity_infos)
         return len(plan) if plan else None
+
+    def steps_to_goal(self) -> int | None:
+        """The ``envs.base.Oracle`` protocol: the planner's plan length (``planner_steps``)."""
+        return self.planner_steps()
 
     def replay(self, task: Task, actions: tuple[str, ...] | list[str]) -> None:
         """The slow, always-correct path: re-translate the problem and re-issue every action."""

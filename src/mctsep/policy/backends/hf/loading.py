@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import mctsep.offline  # noqa: F401  (before transformers: no network)
+import mctsep.core.offline  # noqa: F401  (before transformers: no network)
 
 # isort: split
 

@@ -16,9 +16,9 @@ from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
+from mctsep.envs.alfworld.generated import catalog as cat
+from mctsep.envs.alfworld.generated.scene import Scene, Spec, Thing
 from mctsep.envs.base import EnvError
-from mctsep.envs.generated import catalog as cat
-from mctsep.envs.generated.scene import Scene, Spec, Thing
 
 # Constants the domain's actions name (CleanObject, HeatObject, CoolObject, SliceObject): the
 # problem must declare them even when no instance exists, or translation fails.

@@ -18,8 +18,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from mctsep.envs.alfworld import AlfworldEnv
-from mctsep.envs.base import EnvError, Snapshot, Task
+from mctsep.envs.base import Env, EnvError, Oracle, Snapshot, Task
 
 VERDICTS = ("agree", "disagree", "tie")
 
@@ -56,7 +55,7 @@ def _reply(row: Mapping[str, Any], side: str) -> str:
 
 
 def audit_pairs(
-    env: AlfworldEnv,
+    env: Env,
     tasks: Mapping[str, Task],
     rows: Iterable[Mapping[str, Any]],
     on_row: Callable[[PairAudit], None] | None = None,
@@ -88,8 +87,12 @@ def audit_pairs(
 class _Replayer:
     """Snapshots of the decision points of the current task, so each is replayed only once."""
 
-    def __init__(self, env: AlfworldEnv) -> None:
+    def __init__(self, env: Env) -> None:
+        if not isinstance(env, Oracle):
+            raise EnvError(f"{type(env).__name__} has no oracle (steps_to_goal): the label audit "
+                           "needs an environment with a planner, such as --env alfworld")
         self.env = env
+        self.won = False
         self.task: Task | None = None
         self.points: dict[tuple[str, ...], Snapshot] = {}
 
@@ -99,22 +102,24 @@ class _Replayer:
             self.task, self.points = task, {}
         if prefix in self.points:
             env.restore(self.points[prefix])
+            self.won = False  # decision points are never won states (checked when saved)
         else:
             env.reset(task)
+            self.won = False
             for i, a in enumerate(prefix, 1):
                 self._step(task, a, i)
             self.points[prefix] = env.snapshot()
         self._step(task, action, len(prefix) + 1)
-        return env.planner_steps()
+        return env.steps_to_goal()  # type: ignore[union-attr]
 
     def _step(self, task: Task, action: str, i: int) -> None:
-        if self.env.won:
+        if self.won:
             raise EnvError(f"{task.id}: the game is won before action {i} '{action}'; the rows "
                            "do not come from this game")
         if action not in self.env.actions():
             raise EnvError(f"{task.id}: action {i} '{action}' is not admissible on replay; the "
                            "rows come from another version of the game files")
-        self.env.step(action)
+        self.won = self.env.step(action).won
 
 
 def counts(audits: Sequence[PairAudit]) -> dict[str, Any]:

@@ -30,15 +30,16 @@ import torch
 from transformers import DynamicCache, GenerationConfig, PreTrainedModel, PreTrainedTokenizerBase
 
 from mctsep.config import PolicyConfig
+from mctsep.core.state import State
+from mctsep.policy.backends.hf.cache import PrefixCache, fork, supports_prefix_reuse
 from mctsep.policy.base import PolicyStats, greedy
-from mctsep.policy.cache import PrefixCache, fork, supports_prefix_reuse
 from mctsep.policy.prompts import CRITIC_QUESTION, SYSTEM_PROMPT, PromptRenderer
-from mctsep.state import State
 
 # Case variants of the critic's answer; each contributes its first token ("YES" would add "Y").
 YES_WORDS = ("yes", "Yes")
 NO_WORDS = ("no", "No")
 _DEFAULTS = PolicyConfig()
+_HF = _DEFAULTS.hf
 
 
 class HFPolicy:
@@ -51,10 +52,10 @@ class HFPolicy:
         *,
         history_window: int | None = _DEFAULTS.history_window,
         list_candidates: bool = _DEFAULTS.list_candidates,
-        cache_entries: int = _DEFAULTS.cache_entries,
-        cache_mb: float | None = _DEFAULTS.cache_mb,
-        score_batch: int = _DEFAULTS.score_batch,
-        scoring: str = _DEFAULTS.scoring,
+        cache_entries: int = _HF.cache_entries,
+        cache_mb: float | None = _HF.cache_mb,
+        score_batch: int = _HF.score_batch,
+        scoring: str = _HF.scoring,
         max_new_tokens: int = _DEFAULTS.max_new_tokens,
         critic_question: str = CRITIC_QUESTION,
         system_prompt: str = SYSTEM_PROMPT,
@@ -90,16 +91,16 @@ class HFPolicy:
     @classmethod
     def from_config(cls, config: PolicyConfig) -> HFPolicy:
         """Load ``config.model`` (None: the default SmolLM2) and, if set, the critic model."""
-        from mctsep.policy.loading import load_model
+        from mctsep.policy.backends.hf.loading import load_model
 
         stats = PolicyStats()
         common = {
             "history_window": config.history_window,
             "list_candidates": config.list_candidates,
-            "cache_entries": config.cache_entries,
-            "cache_mb": config.cache_mb,
-            "score_batch": config.score_batch,
-            "scoring": config.scoring,
+            "cache_entries": config.hf.cache_entries,
+            "cache_mb": config.hf.cache_mb,
+            "score_batch": config.hf.score_batch,
+            "scoring": config.hf.scoring,
             "max_new_tokens": config.max_new_tokens,
             "critic_question": config.critic_question,
             "stats": stats,

@@ -18,10 +18,10 @@ import random
 from functools import lru_cache
 from typing import Any
 
+from mctsep.envs.alfworld.generated import render
+from mctsep.envs.alfworld.generated.catalog import PAPER_NAMES, TASK_TYPES
+from mctsep.envs.alfworld.generated.scene import Spec, build_scene, draw_spec
 from mctsep.envs.base import EnvError, Task
-from mctsep.envs.generated import render
-from mctsep.envs.generated.catalog import PAPER_NAMES, TASK_TYPES
-from mctsep.envs.generated.scene import Spec, build_scene, draw_spec
 
 __all__ = [
     "PAPER_NAMES",

@@ -14,7 +14,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
-from mctsep.envs.generated import game_data, goal_for_seed
+from mctsep.envs.alfworld.generated import game_data, goal_for_seed
 
 
 @dataclass(frozen=True, slots=True)

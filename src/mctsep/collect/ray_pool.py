@@ -3,7 +3,7 @@
 Search is embarrassingly parallel across tasks, so each actor owns what one task's search needs:
 an environment and a policy (on the CPU with ``threads`` torch threads, or one GPU per actor).
 The driver hands out tasks, collects trees as they finish and passes them to
-``collect.collect_with``, which alone writes the output folder. Faults: a worker that dies or
+``collect.collect``, which alone writes the output folder. Faults: a worker that dies or
 runs past ``task_timeout`` is replaced and its task retried once, then given up with the reason.
 
 Ray is imported only here, and only when a collection asks for more than one worker (or a
@@ -19,8 +19,9 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-from mctsep.collect import Deliver, TaskFailure
-from mctsep.config import ParallelConfig, PolicyConfig, SearchConfig
+from mctsep.collect.base import Deliver, TaskFailure
+from mctsep.config import EnvConfig, ParallelConfig, PolicyConfig, SearchConfig
+from mctsep.core.errors import ParallelError
 from mctsep.envs.base import Task
 from mctsep.search.tree import Tree
 
@@ -31,19 +32,16 @@ MAX_ATTEMPTS = 2
 POLL_SECONDS = 0.5
 
 
-class ParallelError(Exception):
-    """Ray missing, or a worker that cannot start; the message names the cause and the fix."""
 
 
 @dataclass(frozen=True)
 class WorkerSpec:
-    """Everything a worker needs to build its own environment and policy (picklable)."""
+    """Everything a worker needs to build its own environment and policy (picklable): the
+    driver's own config sections, so a worker is built exactly as the driver would build it."""
 
-    env: str
-    max_steps: int
+    env: EnvConfig
     policy: PolicyConfig
     search: SearchConfig
-    data_path: str | None = None
     threads: int = 1
 
 
@@ -54,23 +52,25 @@ class SearchWorker:
         import torch
 
         from mctsep.envs.registry import make_env
-        from mctsep.policy.hf import HFPolicy
+        from mctsep.policy.factory import make_policy
         from mctsep.search.mcts import MCTS
 
         torch.set_num_threads(spec.threads)
-        if spec.data_path:
-            os.environ["ALFWORLD_DATA"] = spec.data_path
-        self.policy = HFPolicy.from_config(spec.policy)
-        self.mcts = MCTS(make_env(spec.env, max_steps=spec.max_steps), self.policy, spec.search)
+        self.data_path = spec.env.data_path
+        self.policy = make_policy(spec.policy)
+        game = make_env(spec.env.name, max_steps=spec.env.max_steps)
+        self.mcts = MCTS(game, self.policy, spec.search)
 
     def pid(self) -> int:
         return os.getpid()
 
     def search(self, task: dict[str, Any]) -> dict[str, Any]:
-        from mctsep.collect import resolve_task
+        from mctsep.envs.registry import resolve_task
 
-        self.policy.reset_cache()  # as the in-process searcher does before every task
-        return self.mcts.search(resolve_task(task)).to_json()
+        reset = getattr(self.policy, "reset_cache", None)
+        if reset is not None:
+            reset()  # as the in-process searcher does before every task
+        return self.mcts.search(resolve_task(task, self.data_path)).to_json()
 
 
 def init_ray(address: str | None = None) -> None:
@@ -122,7 +122,7 @@ class RayPool:
         if not self.cfg.ray_address:
             # Same file system as the workers: a bad model path fails here, in one line,
             # rather than as a worker that dies while starting.
-            from mctsep.policy.loading import resolve_model_path
+            from mctsep.policy.backends.hf.loading import resolve_model_path
 
             resolve_model_path(self.spec.policy.model)
 
@@ -228,9 +228,3 @@ def _first_line(exc: BaseException) -> str:
     cause = getattr(exc, "cause", None) or exc
     text = str(cause).strip().splitlines()
     return text[-1] if text else type(cause).__name__
-
-
-def worker_spec(env: str, max_steps: int, policy: PolicyConfig, search: SearchConfig,
-                data_path: Any = None) -> WorkerSpec:
-    root = data_path or os.environ.get("ALFWORLD_DATA")
-    return WorkerSpec(env, max_steps, policy, search, str(root) if root else None)

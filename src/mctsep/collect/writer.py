@@ -10,121 +10,32 @@ Layout of an output folder::
 
 Trees are the source of truth: the JSONL files are re-derived from all trees at the end, so an
 interrupted collection resumes by skipping tasks whose tree exists, and its rows are the same as
-an uninterrupted run's. Searches run in this process (``collect``) or on Ray workers
-(``mctsep.parallel``); either way only this module writes the folder.
+an uninterrupted run's. Searches run in this process (``collect.local``) or on Ray
+workers (``collect.ray_pool``); either way only this module writes the folder.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Protocol
 
-from mctsep.atomic import write_json
-from mctsep.config import ParallelConfig, PolicyConfig, SearchConfig
-from mctsep.envs.alfworld import GENERATED_PREFIX
-from mctsep.envs.base import Env, Task
-from mctsep.policy.base import Policy
+from mctsep.collect.base import Searcher, TaskFailure, TaskYield
+from mctsep.config import PolicyConfig, SearchConfig
+from mctsep.core.atomic import write_json
+from mctsep.core.types import Task
+from mctsep.envs.registry import slug_of
 from mctsep.search.extract import Preference, preference_pairs, success_trajectories
-from mctsep.search.mcts import MCTS
 from mctsep.search.tree import Tree
 from mctsep.train.datasets import dpo_rows, sft_rows, write_jsonl
 
 
 def tree_name(task: Task) -> str:
-    return task.slug + ".json"
-
-
-@dataclass(frozen=True, slots=True)
-class TaskYield:
-    task: str
-    task_type: str
-    won: bool  # the episode the search played ended in a win
-    success_found: bool  # some success anywhere in the tree (B not empty)
-    trajectories: int
-    pairs: int
-    env_steps: int
-    policy_calls: int
-    seconds: float
-    nodes: int
-    resumed: bool
-    attempts: int = 1  # searches started for this task (2: its first worker crashed or timed out)
-
-
-@dataclass(frozen=True, slots=True)
-class TaskFailure:
-    """A task given up after its retry; it has no tree, so a resumed collection tries it again."""
-
-    task: str
-    reason: str
-    attempts: int
-
-
-# Called once per finished search: the task, its tree, and how many attempts it took.
-Deliver = Callable[[Task, Tree, int], None]
-
-
-class Searcher(Protocol):
-    """Runs the searches of a collection: in this process, or spread over workers."""
-
-    def run(self, tasks: list[Task], deliver: Deliver) -> list[TaskFailure]: ...
-
-
-class InProcessSearcher:
-    """One environment and one policy in this process, one task after the other."""
-
-    def __init__(self, env: Env, policy: Policy, search: SearchConfig) -> None:
-        self.policy = policy
-        self.mcts = MCTS(env, policy, search)
-
-    def run(self, tasks: list[Task], deliver: Deliver) -> list[TaskFailure]:
-        for task in tasks:
-            # Each task starts on an empty prompt cache, as on a fresh worker, so a task's tree
-            # does not depend on which tasks the same process searched before it.
-            reset = getattr(self.policy, "reset_cache", None)
-            if reset is not None:
-                reset()
-            deliver(task, self.mcts.search(task), 1)
-        return []
-
-
-def make_searcher(
-    parallel: ParallelConfig,
-    env: str,
-    max_steps: int,
-    policy_cfg: PolicyConfig,
-    search: SearchConfig,
-    local: Callable[[], tuple[Env, Policy]],
-    data_path: str | Path | None = None,
-) -> Searcher:
-    """Ray workers when ``parallel`` asks for them (each builds its own env and policy from
-    ``policy_cfg``), else this process, whose env and policy ``local()`` builds only then."""
-    if parallel.distributed:
-        from mctsep.parallel import RayPool, worker_spec
-
-        return RayPool(worker_spec(env, max_steps, policy_cfg, search, data_path), parallel)
-    game, policy = local()
-    return InProcessSearcher(game, policy, search)
+    return slug_of(task) + ".json"
 
 
 def collect(
-    tasks: Iterable[Task],
-    env: Env,
-    policy: Policy,
-    search: SearchConfig,
-    policy_cfg: PolicyConfig,
-    out: Path,
-    on_task: Callable[[TaskYield], None] | None = None,
-) -> list[TaskYield]:
-    """Search every task in this process (skipping those with a saved tree); write B and P."""
-    return collect_with(InProcessSearcher(env, policy, search), tasks, search, policy_cfg, out,
-                        on_task)
-
-
-def collect_with(
     searcher: Searcher,
     tasks: Iterable[Task],
     search: SearchConfig,
@@ -132,7 +43,7 @@ def collect_with(
     out: Path,
     on_task: Callable[[TaskYield], None] | None = None,
 ) -> list[TaskYield]:
-    """Like ``collect``, with the searches run by ``searcher``.
+    """Search every task with ``searcher`` (skipping those with a saved tree); write B and P.
 
     Only this function writes: a tree when its search finishes, the datasets and summary.json
     (in task order, whatever order the searches finished in) at the end, and failures.json
@@ -218,12 +129,3 @@ def write_datasets(
     return len(trajectories), len(pairs)
 
 
-def resolve_task(raw: dict[str, Any]) -> Task:
-    """A task written on another machine: find its game under this machine's ALFWORLD_DATA."""
-    task = Task(**raw)
-    if task.source.startswith(GENERATED_PREFIX):
-        return task
-    root = os.environ.get("ALFWORLD_DATA")
-    if root and (Path(root) / task.id).exists():
-        return Task(task.id, task.goal, task.task_type, str(Path(root) / task.id), task.env)
-    return task

@@ -19,8 +19,8 @@ from typing import Any
 
 import torch
 
+from mctsep.policy.backends.hf.loading import LoadedModel, load_model
 from mctsep.policy.base import PolicyError
-from mctsep.policy.loading import LoadedModel, load_model
 from mctsep.train import common
 from mctsep.train.common import TrainError
 from mctsep.train.dpo import clean_dpo_rows

@@ -11,8 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
 
-from mctsep.envs.generated import catalog as cat
-from mctsep.envs.generated.catalog import ReceptacleSlot
+from mctsep.envs.alfworld.generated import catalog as cat
+from mctsep.envs.alfworld.generated.catalog import ReceptacleSlot
 
 MIN_RECEPTACLES = 6
 MAX_RECEPTACLES = 12

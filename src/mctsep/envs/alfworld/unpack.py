@@ -14,8 +14,8 @@ import tarfile
 import tempfile
 from pathlib import Path
 
-from mctsep.atomic import write_json
-from mctsep.envs.alfworld import GAMES_DIR
+from mctsep.core.atomic import write_json
+from mctsep.envs.alfworld.tasks import GAMES_DIR
 from mctsep.envs.base import EnvError
 
 MARKER = ".mctsep-unpacked.json"

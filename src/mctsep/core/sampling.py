@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import random
 
-from mctsep.envs.base import Task
+from mctsep.core.types import Task
 
 
 def stratified(tasks: list[Task], n: int | None, seed: int | str) -> list[Task]:

@@ -1,0 +1,94 @@
+"""Configs from YAML files and ``--set key.path=value`` overrides, with one-line errors.
+
+Overrides are parsed as YAML scalars (``--set search.width=5``, ``--set policy.model=null``,
+``--set search.exclude_actions=[help,look]``) and validated by the same models as a file, so a
+misspelt key or a bad value is refused with the key's full path and the fix.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from mctsep.core.errors import ConfigError, UserError
+
+M = TypeVar("M", bound=BaseModel)
+
+# Keys renamed since configs were first written: old dotted path -> new dotted path.
+RENAMED: dict[str, str] = {
+    "policy.scoring": "policy.hf.scoring",
+    "policy.cache_mb": "policy.hf.cache_mb",
+    "policy.cache_entries": "policy.hf.cache_entries",
+    "policy.score_batch": "policy.hf.score_batch",
+}
+
+
+def validation_message(exc: ValidationError, where: str) -> str:
+    first = exc.errors()[0]
+    key = ".".join(str(p) for p in first["loc"])
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "no such key (mctsep config lists every key)"
+    return f"{where}: bad config key '{key}': {msg}"
+
+
+def validate(model: type[M], data: Any, where: str) -> M:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(validation_message(exc, where)) from exc
+    except UserError as exc:  # a field validator's own message (e.g. an unknown environment)
+        raise ConfigError(f"{where}: {exc}") from exc
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    except FileNotFoundError as exc:
+        raise ConfigError(f"config file not found: {path}") from exc
+    except IsADirectoryError as exc:
+        raise ConfigError(f"{path} is a folder: pass a config YAML file") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path} is not UTF-8 text: pass a config YAML file") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path} is not valid YAML: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a config is a mapping of sections, not {type(data).__name__}")
+    return data
+
+
+def load_yaml(path: Path, model: type[M]) -> M:
+    return validate(model, read_yaml(path), str(path))
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: write key.path=value, e.g. --set search.width=5")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        value = raw
+    return key.strip(), value
+
+
+def apply_overrides(cfg: M, overrides: list[str] | dict[str, Any], where: str = "--set") -> M:
+    """``cfg`` with each ``key.path=value`` set, validated as a whole (a new object)."""
+    items = overrides.items() if isinstance(overrides, dict) else map(parse_override, overrides)
+    data = cfg.model_dump(mode="python")
+    for key, value in items:
+        key = RENAMED.get(key, key)
+        *parents, leaf = key.split(".")
+        node: Any = data
+        for i, part in enumerate(parents):
+            if not isinstance(node, dict) or part not in node or not isinstance(node[part], dict):
+                raise ConfigError(f"{where} {key}: no config section "
+                                  f"'{'.'.join(parents[: i + 1])}' (mctsep config lists them)")
+            node = node[part]
+        if leaf not in node:
+            raise ConfigError(f"{where} {key}: no such key (mctsep config lists every key)")
+        node[leaf] = value
+    return validate(type(cfg), data, where)

@@ -1,0 +1,89 @@
+"""ALFWorld text tasks: the real games under a data folder, and embedded generated games.
+
+Both play on the same engine (``engine.AlfworldEnv``), so they register as two environments
+that share everything but their task source:
+
+    tasks.py      task discovery (splits, goals, the paper's six task types)
+    progress.py   the paper's partial-completion reward, read off the PDDL goal
+    engine.py     the engine behind the Env protocol, with exact fast snapshots and the planner
+    speedups.py   engine speed-ups (same observations, less work)
+    unpack.py     the data archives -> a writable cache
+    paper.py      the published rows the paper's Tables 1-2 compare against
+    generated/    procedurally generated games in the real games' format (no data set needed)
+
+Importing this package registers ``alfworld`` and ``generated``; it does not import textworld
+(the engine loads it when first built).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mctsep.core.types import Task
+from mctsep.envs.alfworld.engine import AlfworldEnv, load_game
+from mctsep.envs.alfworld.paper import PAPER_ROWS, PAPER_SPLIT
+from mctsep.envs.alfworld.progress import GoalSpec, parse_goal, progress_of
+from mctsep.envs.alfworld.tasks import (
+    GAMES_DIR,
+    GENERATED_PREFIX,
+    KNOWN_SPLITS,
+    PAPER_TASK_TYPES,
+    TASK_TYPES,
+    AlfworldTasks,
+    data_root,
+    goal_of,
+    read_game_file,
+    task_type_of,
+)
+from mctsep.envs.registry import EnvSpec, register
+
+__all__ = [
+    "GAMES_DIR",
+    "GENERATED_PREFIX",
+    "KNOWN_SPLITS",
+    "PAPER_ROWS",
+    "PAPER_SPLIT",
+    "PAPER_TASK_TYPES",
+    "TASK_TYPES",
+    "AlfworldEnv",
+    "AlfworldTasks",
+    "GoalSpec",
+    "data_root",
+    "goal_of",
+    "load_game",
+    "parse_goal",
+    "progress_of",
+    "read_game_file",
+    "task_type_of",
+]
+
+
+def slug(task: Task) -> str:
+    """Per-task file names without ALFWorld's common prefix and suffix."""
+    name = task.id.removeprefix(f"{GAMES_DIR}/").removesuffix("/game.tw-pddl")
+    return name.replace("/", "__")
+
+
+def resolve(task: Task, data_path: str | Path | None) -> Task:
+    """A real game written on another machine: the same id under this machine's data folder."""
+    if task.source.startswith(GENERATED_PREFIX):
+        return task
+    raw = data_path if data_path is not None else os.environ.get("ALFWORLD_DATA")
+    if raw and (Path(raw).expanduser() / task.id).exists():
+        local = str(Path(raw).expanduser() / task.id)
+        return Task(task.id, task.goal, task.task_type, local, task.env)
+    return task
+
+
+def _generated_tasks(data_path: str | Path | None):
+    from mctsep.envs.alfworld.generated import GeneratedTasks
+
+    return GeneratedTasks()
+
+
+_SHARED = dict(make=lambda max_steps: AlfworldEnv(max_steps=max_steps),
+               task_types=PAPER_TASK_TYPES, slug=slug, resolve=resolve,
+               published=PAPER_ROWS, published_split=PAPER_SPLIT, train_split="train")
+register(EnvSpec(name="alfworld", tasks=AlfworldTasks, eval_split="valid_seen", **_SHARED))
+register(EnvSpec(name="generated", tasks=_generated_tasks, eval_split="test", **_SHARED))

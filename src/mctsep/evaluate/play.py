@@ -1,0 +1,92 @@
+"""Single-attempt evaluation, reported the way the paper's Tables 1-2 report ALFWorld.
+
+One greedy episode per task, capped at ``max_steps`` (50). Every episode is written to
+``<out>/episodes/<task>.json`` as soon as it ends, so an interrupted evaluation resumes where it
+stopped; ``eval.json`` and ``eval.md`` are derived from those files.
+
+The tables (``evaluate.tables``) have the environment's task types as columns.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from mctsep.core.atomic import atomic_open, write_json
+from mctsep.core.state import State
+from mctsep.envs.base import Env, Task
+from mctsep.envs.registry import slug_of
+from mctsep.evaluate.episode import Episode
+from mctsep.evaluate.tables import markdown_table, summarise
+from mctsep.policy.base import Policy
+
+
+def play(
+    env: Env,
+    policy: Policy,
+    task: Task,
+    max_steps: int = 50,
+    exclude: Iterable[str] = ("help",),
+    decode: str = "score",
+) -> Episode:
+    """One greedy attempt. ``decode="score"`` picks by candidate scoring (never invalid);
+    ``"generate"`` lets the model write and maps its text to the nearest admissible command."""
+    excluded = set(exclude)
+    observation = env.reset(task)
+    state = State(task.goal, observation)
+    episode = Episode(task.id, task.task_type, False, 0, 0.0)
+    for _ in range(max_steps):
+        candidates = [a for a in env.actions() if a not in excluded]
+        if decode == "generate":
+            from mctsep.policy.matching import nearest_command
+
+            match = nearest_command(policy.generate(state), candidates)  # type: ignore[attr-defined]
+            action, episode.mapped = match.command, episode.mapped + int(match.mapped)
+        else:
+            action = policy.act(state, candidates)
+        step = env.step(action)
+        episode.actions.append(action)
+        episode.observations.append(step.observation)
+        episode.steps += 1
+        episode.progress = step.progress
+        state = state.child(action, step.observation)
+        if step.done:
+            episode.won = step.won
+            break
+    return episode
+
+
+def evaluate(
+    tasks: list[Task],
+    env: Env,
+    policy: Policy,
+    out: Path,
+    max_steps: int = 50,
+    decode: str = "score",
+    on_episode: Callable[[Episode, bool], None] | None = None,
+    meta: dict[str, Any] | None = None,
+    columns: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """Play every task once (skipping those already played under ``out``); write the report."""
+    episodes = []
+    for task in tasks:
+        path = out / "episodes" / f"{slug_of(task)}.json"
+        resumed = path.exists()
+        if resumed:
+            episode = Episode(**json.loads(path.read_text()))
+        else:
+            episode = play(env, policy, task, max_steps, decode=decode)
+            write_json(path, asdict(episode))
+        episodes.append(episode)
+        if on_episode:
+            on_episode(episode, resumed)
+    report = summarise(episodes, meta or {}, columns)
+    write_json(out / "eval.json", report, indent=1)
+    with atomic_open(out / "eval.md") as fh:
+        fh.write(markdown_table(report))
+    return report
+
+

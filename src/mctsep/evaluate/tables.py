@@ -1,0 +1,121 @@
+"""The evaluation's numbers and tables: success with Wilson intervals and steps, per task type.
+
+Steps are reported two ways because the paper does not say which it uses: the mean over all
+tasks (a failure counts the steps it took, i.e. the cap) and the mean over successes only.
+Success rates carry Wilson 95% intervals: a split of 140 games has 13 to 35 per type.
+Columns are the environment's task types (``EnvSpec.task_types``), recorded in eval.json.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from mctsep.evaluate.episode import Episode
+
+# --- statistics ---------------------------------------------------------------------------------
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (95% by default)."""
+    if n == 0:
+        return (0.0, 0.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _group(episodes: list[Episode]) -> dict[str, Any]:
+    n = len(episodes)
+    wins = [e for e in episodes if e.won]
+    lo, hi = wilson(len(wins), n)
+    return {
+        "tasks": n,
+        "successes": len(wins),
+        "success_rate": len(wins) / n if n else 0.0,
+        "success_ci95": [lo, hi],
+        "steps_all": sum(e.steps for e in episodes) / n if n else 0.0,
+        "steps_successes": sum(e.steps for e in wins) / len(wins) if wins else None,
+        "mean_progress": sum(e.progress for e in episodes) / n if n else 0.0,
+        "mapped_actions": sum(e.mapped for e in episodes),
+    }
+
+
+def summarise(
+    episodes: list[Episode], meta: dict[str, Any], columns: Sequence[str] | None = None
+) -> dict[str, Any]:
+    """Overall and per-type numbers; ``columns`` orders the types (None: as they appear)."""
+    order = list(columns) if columns is not None else []
+    order += [t for t in dict.fromkeys(e.task_type for e in episodes) if t not in order]
+    by_type = {
+        name: _group([e for e in episodes if e.task_type == name])
+        for name in order
+        if any(e.task_type == name for e in episodes)
+    }
+    return {"meta": meta, "columns": order, "overall": _group(episodes), "by_type": by_type}
+
+
+def columns_of(report: dict[str, Any]) -> list[str]:
+    """The task-type columns of a report (older eval.json files: its by_type keys, in order)."""
+    return list(report.get("columns") or report["by_type"])
+
+
+# --- tables -----------------------------------------------------------------------------------
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown_table(report: dict[str, Any]) -> str:
+    """Success rate and steps per task type, in the paper's column order, with 95% intervals."""
+    types = columns_of(report)
+    cols = ["All", *types]
+    groups = [report["overall"], *(report["by_type"].get(t) for t in types)]
+    head = "| | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols) + "\n"
+
+    def row(name: str, cell: Callable[[dict[str, Any]], str]) -> str:
+        return f"| {name} | " + " | ".join(cell(g) if g else "-" for g in groups) + " |\n"
+
+    meta = report.get("meta", {})
+    title = ", ".join(f"{k} {v}" for k, v in meta.items() if v is not None)
+    out = f"**Evaluation** ({title}; one attempt per task)\n\n" if title else ""
+    out += head
+    out += row("tasks", lambda g: str(g["tasks"]))
+    out += row("success rate", lambda g: _fmt(g["success_rate"]))
+    out += row("95% CI", lambda g: f"{g['success_ci95'][0]:.2f}-{g['success_ci95'][1]:.2f}")
+    out += row("steps (all tasks)", lambda g: _fmt(g["steps_all"], 1))
+    out += row("steps (successes)", lambda g: _fmt(g["steps_successes"], 1))
+    return out
+
+
+def comparison_table(
+    report: dict[str, Any],
+    label: str,
+    published: Sequence[dict[str, Any]] = (),
+    published_split: str = "",
+) -> str:
+    """Our measured row next to published rows (``EnvSpec.published``), each with split, model
+    and attempts."""
+    types = columns_of(report)
+    cols = ["All", *types]
+    meta = report.get("meta", {})
+    out = "| method | model | split | attempts | metric | " + " | ".join(cols) + " |\n"
+    out += "|---|---|---|---|---|" + "---|" * len(cols) + "\n"
+    ours = [report["overall"], *(report["by_type"].get(t) for t in types)]
+    for metric, key, digits in (("success", "success_rate", 2), ("steps", "steps_all", 1)):
+        cells = [_fmt(g[key], digits) if g else "-" for g in ours]
+        out += (f"| {label} | {meta.get('model', '?')} | {meta.get('split', '?')} "
+                f"({report['overall']['tasks']} tasks) | 1 | {metric} | " + " | ".join(cells)
+                + " |\n")
+    for paper in published:
+        for metric in ("success", "steps"):
+            values = paper[metric]
+            if values is None:
+                continue
+            cells = [_fmt(v, 2 if metric == "success" else 1) for v in values]
+            out += (f"| {paper['method']} | {paper['model']} | {published_split} | "
+                    f"{paper['attempts']} | {metric} | " + " | ".join(cells) + " |\n")
+    return out

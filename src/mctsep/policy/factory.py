@@ -1,0 +1,34 @@
+"""The one place that turns a ``PolicyConfig`` into a policy: ``policy.backend`` picks the package.
+
+A backend is a package under ``policy/backends/`` with a ``from_config(PolicyConfig)``
+constructor; adding one is that package plus one line in ``BACKENDS``. Backends are imported
+only when chosen, so a CPU machine never imports a GPU backend's libraries.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from mctsep.config import PolicyConfig
+from mctsep.core.errors import ConfigError
+from mctsep.policy.base import Policy
+
+# backend name -> "module:Class" whose ``from_config(PolicyConfig)`` builds the policy
+BACKENDS: dict[str, str] = {
+    "hf": "mctsep.policy.backends.hf.policy:HFPolicy",
+}
+
+
+def backend_class(name: str) -> type:
+    try:
+        module, cls = BACKENDS[name].split(":")
+    except KeyError:
+        raise ConfigError(
+            f"unknown policy backend '{name}': set policy.backend to one of {', '.join(BACKENDS)}"
+        ) from None
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_policy(cfg: PolicyConfig) -> Policy:
+    """The acting policy of ``cfg`` (model, adapter, device, dtype, prompts) on its backend."""
+    return backend_class(cfg.backend).from_config(cfg)
