@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.envs.alfworld import PAPER_ROWS, PAPER_SPLIT, AlfworldEnv
+from mctsep.envs.alfworld import PAPER_ROWS, PAPER_SPLIT, PAPER_TASK_TYPES, AlfworldEnv
 from mctsep.envs.base import Task
 from mctsep.evaluate import comparison_table, evaluate, markdown_table, play, wilson
 from tests.search.fakes import TASK, FakeEnv, FakePolicy, PlanGuide
@@ -45,7 +45,8 @@ def test_report_counts_steps_over_all_tasks_and_over_successes(tmp_path: Path) -
     report = {}
     for task in TASKS:  # the task type decides the scripted behaviour
         policy.current = task.task_type
-        report = evaluate(TASKS[: TASKS.index(task) + 1], env, policy, tmp_path, max_steps=4)
+        report = evaluate(TASKS[: TASKS.index(task) + 1], env, policy, tmp_path, max_steps=4,
+                          columns=PAPER_TASK_TYPES)
     overall = report["overall"]
     assert overall["tasks"] == 3 and overall["successes"] == 1
     assert overall["steps_all"] == pytest.approx((3 + 4 + 4) / 3)
