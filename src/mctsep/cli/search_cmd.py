@@ -127,13 +127,14 @@ def verify(
     folder: Path = typer.Argument(..., help="A `mctsep search` output folder."),
 ) -> None:
     """Replay every B trajectory in a fresh environment; report how many reach won."""
+    from mctsep.envs.base import Env
     from mctsep.envs.registry import engine_of, resolve_task
 
     path = folder / "trajectories.jsonl"
     if not path.exists():
         raise ConfigError(f"{path} not found: pass a folder written by `mctsep search`")
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    engines: dict[str, object] = {}
+    engines: dict[str, Env] = {}
     won = 0
     failures = []
     with task_progress(console) as bar:

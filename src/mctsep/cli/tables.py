@@ -16,8 +16,6 @@ def print_table(console: Console, table: Table) -> None:
         console.print(table)
         return
     table.box = box.MARKDOWN
-    table.expand = False
-    table.min_width = None
-    wide = sum(len(str(c.header)) + 3 for c in table.columns)
-    wide += sum(max((len(str(x)) for x in c._cells), default=0) + 3 for c in table.columns)
-    console.print(table, width=max(wide, 40), overflow="ignore", crop=False, soft_wrap=False)
+    table.expand = False  # the table takes its natural width within the wide console below
+    # console.print(width=...) is capped at the console's own width, so a wide twin prints it.
+    Console(file=console.file, width=10_000, color_system=None, highlight=False).print(table)

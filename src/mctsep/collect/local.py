@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mctsep.collect.base import Deliver, TaskFailure
+from mctsep.collect.base import Deliver, TaskFailure, fresh_cache
 from mctsep.config import SearchConfig
 from mctsep.core.types import Task
 from mctsep.envs.base import Env
@@ -19,10 +19,6 @@ class InProcessSearcher:
 
     def run(self, tasks: list[Task], deliver: Deliver) -> list[TaskFailure]:
         for task in tasks:
-            # Each task starts on an empty prompt cache, as on a fresh worker, so a task's tree
-            # does not depend on which tasks the same process searched before it.
-            reset = getattr(self.policy, "reset_cache", None)
-            if reset is not None:
-                reset()
+            fresh_cache(self.policy)
             deliver(task, self.mcts.search(task), 1)
         return []

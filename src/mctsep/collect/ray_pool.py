@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-from mctsep.collect.base import Deliver, TaskFailure
+from mctsep.collect.base import Deliver, TaskFailure, fresh_cache
 from mctsep.config import EnvConfig, ParallelConfig, PolicyConfig, SearchConfig
 from mctsep.core.errors import ParallelError
 from mctsep.envs.base import Task
@@ -67,9 +67,7 @@ class SearchWorker:
     def search(self, task: dict[str, Any]) -> dict[str, Any]:
         from mctsep.envs.registry import resolve_task
 
-        reset = getattr(self.policy, "reset_cache", None)
-        if reset is not None:
-            reset()  # as the in-process searcher does before every task
+        fresh_cache(self.policy)
         return self.mcts.search(resolve_task(task, self.data_path)).to_json()
 
 

@@ -13,17 +13,13 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from mctsep.config.schema import HF_KEYS_MOVED
 from mctsep.core.errors import ConfigError, UserError
 
 M = TypeVar("M", bound=BaseModel)
 
 # Keys renamed since configs were first written: old dotted path -> new dotted path.
-RENAMED: dict[str, str] = {
-    "policy.scoring": "policy.hf.scoring",
-    "policy.cache_mb": "policy.hf.cache_mb",
-    "policy.cache_entries": "policy.hf.cache_entries",
-    "policy.score_batch": "policy.hf.score_batch",
-}
+RENAMED: dict[str, str] = {f"policy.{k}": f"policy.hf.{k}" for k in HF_KEYS_MOVED}
 
 
 def validation_message(exc: ValidationError, where: str) -> str:

@@ -55,8 +55,8 @@ class HFConfig(Section):
         "Candidates scored per forward (memory grows with this x prompt length for 'batched')."))
 
 
-# Keys that moved: old name in a policy section -> its place in the new tree.
-_POLICY_MOVED = {"cache_entries": "hf", "cache_mb": "hf", "scoring": "hf", "score_batch": "hf"}
+# Policy keys that moved into ``policy.hf`` (configs written before still load).
+HF_KEYS_MOVED = ("cache_entries", "cache_mb", "scoring", "score_batch")
 
 
 class PolicyConfig(Section):
@@ -84,10 +84,10 @@ class PolicyConfig(Section):
     @classmethod
     def _moved_keys(cls, data: Any) -> Any:
         """Configs written before the HF knobs got their own section still load."""
-        if isinstance(data, dict) and any(k in data for k in _POLICY_MOVED):
+        if isinstance(data, dict) and any(k in data for k in HF_KEYS_MOVED):
             data = dict(data)
             hf = dict(data.get("hf") or {})
-            for key in _POLICY_MOVED:
+            for key in HF_KEYS_MOVED:
                 if key in data:
                     hf[key] = data.pop(key)
             data["hf"] = hf
