@@ -2,7 +2,7 @@
 #   mctsep run --config configs/alfworld_cpu.yaml --out runs/alfworld_cpu
 # Sized for a 2-core machine in about two and a half hours: 160 expert walkthroughs, one
 # iteration of MCTS on 48 train tasks (two Ray workers), evaluation on 18 valid_seen tasks
-# (3 per type). Measured in two parts (README, "A CPU-sized ALFWorld run"): 87 min with 24
+# (3 per type). Measured in two parts (results/2026-12-15-alfworld-cpu/README.md): 87 min with 24
 # search tasks and reference "base", then 69 min resumed with the settings below. Inference in bfloat16 (2.4x faster than float32 on this AMX CPU, same choices:
 # benchmarks/policy_speed.py); training stays float32.
 env:
