@@ -48,7 +48,7 @@ def in_process(tasks, cfg, policy_cfg, out: Path, threads: int) -> dict[str, flo
     torch.set_num_threads(threads)
     start = time.perf_counter()
     policy = HFPolicy.from_config(policy_cfg)
-    searcher = InProcessSearcher(AlfworldEnv(max_steps=cfg.max_steps), policy, cfg)
+    searcher = InProcessSearcher(AlfworldEnv(max_steps=cfg.max_moves), policy, cfg)
     collect(searcher, tasks, cfg, policy_cfg, out)
     return {"seconds": time.perf_counter() - start, "startup": 0.0, "threads": threads}
 
@@ -62,7 +62,7 @@ def main() -> None:
     parser.add_argument("--dtype", default="auto", choices=["auto", "float32", "bfloat16"],
                         help="the policy's dtype (bfloat16: 2.4x faster on AMX CPUs)")
     args = parser.parse_args()
-    cfg = search_preset(args.preset, max_steps=args.max_steps)
+    cfg = search_preset(args.preset, max_moves=args.max_steps)
     policy_cfg = PolicyConfig(dtype=args.dtype)
     tasks = GeneratedTasks().tasks("test")[: args.tasks]
     console = Console()
@@ -78,7 +78,7 @@ def main() -> None:
             with console.status("1 worker, 1 torch thread"):
                 rows["1 (1 thread)"] = in_process(tasks, cfg, policy_cfg, Path(tmp) / "t1", 1)
         parallel = ParallelConfig(workers=args.workers)
-        spec = WorkerSpec(EnvConfig(name="generated", max_steps=cfg.max_steps), policy_cfg, cfg)
+        spec = WorkerSpec(EnvConfig(name="generated", max_steps=cfg.max_moves), policy_cfg, cfg)
         pool = RayPool(spec, parallel)
         with console.status(f"{args.workers} Ray workers"):
             start = time.perf_counter()

@@ -18,7 +18,7 @@ search:
   simulations: 3         # the paper's budget ...
   max_depth: 10
   width: 3
-  max_steps: 15          # ... but 15 moves per episode instead of 50
+  max_moves: 15          # ... but 15 moves per episode instead of 50
   # The SFT'd priors are confident (0.9 / 0.05): at temperature 1 PUCT never tried a second
   # child while simulations failed, so 18 searched tasks gave 42 pairs. Flattened, each move
   # root's three children get a simulation each and P gets a pair wherever their outcomes differ.

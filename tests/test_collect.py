@@ -74,7 +74,7 @@ def test_b_from_a_real_game_replays_to_won(alfworld_tasks, tmp_path: Path) -> No
     env = AlfworldEnv(max_steps=50)
     env.reset(task)
     plan = env.expert() or []
-    cfg = search_preset("tiny", max_steps=len(plan) + 2, max_depth=4, simulations=4, c_puct=3.0)
+    cfg = search_preset("tiny", max_moves=len(plan) + 2, max_depth=4, simulations=4, c_puct=3.0)
     searcher = InProcessSearcher(env, PlanGuide(plan), cfg)
     (y,) = collect(searcher, [task], cfg, PolicyConfig(), tmp_path)
     assert y.won and y.success_found and y.pairs > 0

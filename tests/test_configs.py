@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
 from mctsep.config import RunConfig, load_yaml
 
@@ -31,6 +32,9 @@ def test_archived_run_configs_still_load(path: Path) -> None:
 
     cfg = load_config(path.parent)
     assert cfg.policy.hf.scoring in ("packed", "batched")
+    written = yaml.safe_load(path.read_text()).get("search", {})
+    if "max_steps" in written:  # search.max_steps was renamed max_moves
+        assert cfg.search.max_moves == written["max_steps"]
 
 
 def test_moved_keys_are_read_in_their_new_place_and_set_by_old_name() -> None:
@@ -39,6 +43,8 @@ def test_moved_keys_are_read_in_their_new_place_and_set_by_old_name() -> None:
     assert PolicyConfig.model_validate({"scoring": "batched"}).hf.scoring == "batched"
     cfg = apply_overrides(RunConfig(), ["policy.cache_mb=100", "search.width=5"])
     assert cfg.policy.hf.cache_mb == 100 and cfg.search.width == 5
+    assert apply_overrides(RunConfig(), ["search.max_steps=7"]).search.max_moves == 7
+    assert "max_steps" not in RunConfig().model_dump()["search"]
 
 
 def test_set_names_a_bad_key_or_value_in_one_line() -> None:

@@ -33,7 +33,7 @@ def run_config(base_model: Path) -> RunConfig:
     return RunConfig(
         env=EnvConfig(name="generated", max_steps=12),
         policy=PolicyConfig(model=str(base_model)),
-        search=search_preset("tiny", max_steps=10, max_depth=4, simulations=6, c_puct=5.0),
+        search=search_preset("tiny", max_moves=10, max_depth=4, simulations=6, c_puct=5.0),
         train=tiny_config(max_steps=2, batch_size=2, max_length=1024),
         loop=LoopConfig(iterations=1, expert_split="train", expert_tasks=6, search_split="train",
                         search_tasks=3, eval_split="test", eval_limit=3, heldout_fraction=0.34),

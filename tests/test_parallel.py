@@ -26,7 +26,7 @@ pytestmark = pytest.mark.slow
 
 # Without the critic gate and with a high c_puct, the tiny random model's trees on these games
 # hold partial rewards, so their P is not empty (checked below).
-SEARCH = search_preset("tiny", max_steps=8, max_depth=4, simulations=4, width=3, c_puct=5.0,
+SEARCH = search_preset("tiny", max_moves=8, max_depth=4, simulations=4, width=3, c_puct=5.0,
                        use_critic=False)
 
 
@@ -55,13 +55,13 @@ def policy_cfg(base_model: Path) -> PolicyConfig:
 def sequential(tasks, policy_cfg, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("sequential")
     policy = HFPolicy.from_config(policy_cfg)
-    searcher = InProcessSearcher(AlfworldEnv(max_steps=SEARCH.max_steps), policy, SEARCH)
+    searcher = InProcessSearcher(AlfworldEnv(max_steps=SEARCH.max_moves), policy, SEARCH)
     collect(searcher, tasks, SEARCH, policy_cfg, out)
     return out
 
 
 def pool(policy_cfg: PolicyConfig, **parallel) -> RayPool:
-    spec = WorkerSpec(EnvConfig(name="generated", max_steps=SEARCH.max_steps), policy_cfg, SEARCH)
+    spec = WorkerSpec(EnvConfig(name="generated", max_steps=SEARCH.max_moves), policy_cfg, SEARCH)
     return RayPool(spec, ParallelConfig(threads_per_worker=1, **parallel))
 
 
@@ -161,7 +161,7 @@ def test_run_searches_on_workers_with_the_stage_adapter(base_model: Path, tmp_pa
     from tests.train.conftest import tiny_config
 
     cfg = RunConfig(
-        env=EnvConfig(name="generated", max_steps=SEARCH.max_steps),
+        env=EnvConfig(name="generated", max_steps=SEARCH.max_moves),
         policy=PolicyConfig(model=str(base_model)), search=SEARCH,
         train=tiny_config(max_steps=2), loop=LoopConfig(expert_tasks=4, search_tasks=2),
     )

@@ -10,7 +10,7 @@ from mctsep.cli.app import main
 
 def test_stratified_sample_spreads_the_tasks_over_types(base_model: Path, tmp_path: Path) -> None:
     args = ["search", "--env", "generated", "--split", "train", "--tasks", "3", "--sample",
-            "stratified", "--preset", "tiny", "--set", "search.max_steps=1",
+            "stratified", "--preset", "tiny", "--set", "search.max_moves=1",
             "--set", "search.prior_temperature=5",
             "--model", str(base_model), "--out", str(tmp_path)]
     assert main(args) == 0

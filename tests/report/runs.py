@@ -70,7 +70,7 @@ def dpo_log(steps: int = 40, accuracies: bool = True) -> list[dict[str, Any]]:
     return log
 
 
-SEARCH = search_preset("tiny", max_steps=8)
+SEARCH = search_preset("tiny", max_moves=8)
 
 
 def search_tree(weights: dict[str, float]) -> Tree:

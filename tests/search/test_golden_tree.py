@@ -22,7 +22,7 @@ MISLEADING = {"go b": 2.0, "go a": 1.5, "take key": 3.0, "open door": 3.0}
 
 
 def golden_search() -> dict:
-    cfg = SearchConfig(simulations=3, max_depth=4, width=3, max_steps=6, seed=7,
+    cfg = SearchConfig(simulations=3, max_depth=4, width=3, max_moves=6, seed=7,
                        expansion="sample", gamma=0.9)
     tree = MCTS(FakeEnv(max_steps=6), FakePolicy(MISLEADING, critic_value=0.8), cfg).search(TASK)
     data = tree.to_json()

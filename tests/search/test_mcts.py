@@ -91,7 +91,7 @@ def test_search_recovers_from_a_misleading_prior() -> None:
 
 
 def test_success_found_inside_a_simulation_is_in_b() -> None:
-    tree, _, _ = run(GOOD, simulations=1, max_steps=1)  # one move: the win is only a rollout
+    tree, _, _ = run(GOOD, simulations=1, max_moves=1)  # one move: the win is only a rollout
     trajectories = success_trajectories(tree)
     assert [t.actions for t in trajectories] == [("go a", "take key", "open door")]
     assert trajectories[0].source == "rollout"
@@ -143,7 +143,7 @@ def test_critic_below_threshold_only_expands_move_roots() -> None:
 def test_critic_gate_decides_whether_a_leaf_below_the_move_root_grows() -> None:
     def hall_after_one_move(**cfg) -> Node:
         env, policy = FakeEnv(), FakePolicy(MISLEADING, critic_value=cfg.pop("critic"))
-        tree = MCTS(env, policy, SearchConfig(max_steps=1, exclude_actions=(), **cfg)).search(TASK)
+        tree = MCTS(env, policy, SearchConfig(max_moves=1, exclude_actions=(), **cfg)).search(TASK)
         return next(n for n in tree.nodes if n.action == "go a")
 
     assert hall_after_one_move(critic=0.9).children  # 0.9 > tau: expanded in simulation 3
@@ -171,11 +171,11 @@ def test_prior_temperature_lets_a_confident_prior_branch() -> None:
     # The prior bets on the pit; every simulation into it fails, so Q is 0 there and only the
     # prior ratio decides whether PUCT ever tries a sibling.
     confident = {"go b": 20.0, "take key": 3.0, "open door": 3.0}
-    plain, _, _ = run(confident, simulations=3, max_steps=1)
+    plain, _, _ = run(confident, simulations=3, max_moves=1)
     assert [plain.nodes[c].visits for c in plain.nodes[ROOT].children] == [3, 0, 0]
     assert preference_pairs(plain) == []
 
-    flat, _, _ = run(confident, simulations=3, max_steps=1, prior_temperature=10.0)
+    flat, _, _ = run(confident, simulations=3, max_moves=1, prior_temperature=10.0)
     children = [flat.nodes[c] for c in flat.nodes[ROOT].children]
     assert [c.action for c in children][0] == "go b"  # the order of the prior is kept
     assert sum(c.prior for c in children) == pytest.approx(1.0)
@@ -197,7 +197,7 @@ def test_sampled_expansion_is_deterministic_per_seed() -> None:
 
 def test_rollouts_are_reused_not_rerun() -> None:
     env, policy = FakeEnv(), FakePolicy(MISLEADING, critic_value=0.0)
-    tree = MCTS(env, policy, SearchConfig(simulations=6, max_steps=1)).search(TASK)
+    tree = MCTS(env, policy, SearchConfig(simulations=6, max_moves=1)).search(TASK)
     for node in tree.nodes:
         budgets = [len(r.actions) for r in node.rollouts]
         assert len(budgets) == len(set(budgets))

@@ -9,9 +9,10 @@ import pytest
 import torch
 from peft import LoraConfig, get_peft_model
 
+from mctsep.core.errors import TrainError
 from mctsep.policy.backends.hf.loading import load_model
-from mctsep.train.common import LOG_FILE, TrainError
 from mctsep.train.dpo import concat_adapters, train_dpo
+from mctsep.train.output import LOG_FILE
 from mctsep.train.preference import flips, preference_accuracy, preference_metrics
 from mctsep.train.sft import train_sft
 from tests.train.conftest import dpo_rows, sft_rows, tiny_config

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from mctsep.core.errors import TrainError
 from mctsep.policy.prompts import messages
-from mctsep.train.common import TrainError, chat_ids, fit_prompt_rows
+from mctsep.train.rows import chat_ids, fit_prompt_rows
 from mctsep.train.sft import train_sft
 from tests.policy.helpers import CANDIDATES, TRAJECTORY, states
 from tests.train.conftest import sft_rows, tiny_config

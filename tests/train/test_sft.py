@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 from transformers import TrainerCallback
 
-from mctsep.train.common import LOG_FILE, TrainError
+from mctsep.core.errors import TrainError
+from mctsep.train.output import LOG_FILE
 from mctsep.train.sft import tokenize_conversation, train_sft
 from tests.policy.helpers import TRAJECTORY
 from tests.train.conftest import sft_rows, tiny_config

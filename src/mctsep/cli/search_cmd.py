@@ -65,8 +65,8 @@ def search(
     chosen = pool[:tasks] if sample == "first" else stratified(pool, tasks, cfg.search.seed)
     if not chosen:
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
-    # A searched episode is capped by its moves: the engine stops at search.max_steps too.
-    engine_cfg = cfg.env.model_copy(update={"max_steps": cfg.search.max_steps})
+    # A searched episode is capped by its moves: the engine stops at search.max_moves too.
+    engine_cfg = cfg.env.model_copy(update={"max_steps": cfg.search.max_moves})
 
     def build_policy(policy_cfg):
         from mctsep.policy.factory import make_policy

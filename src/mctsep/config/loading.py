@@ -19,7 +19,10 @@ from mctsep.core.errors import ConfigError, UserError
 M = TypeVar("M", bound=BaseModel)
 
 # Keys renamed since configs were first written: old dotted path -> new dotted path.
-RENAMED: dict[str, str] = {f"policy.{k}": f"policy.hf.{k}" for k in HF_KEYS_MOVED}
+RENAMED: dict[str, str] = {
+    **{f"policy.{k}": f"policy.hf.{k}" for k in HF_KEYS_MOVED},
+    "search.max_steps": "search.max_moves",
+}
 
 
 def validation_message(exc: ValidationError, where: str) -> str:

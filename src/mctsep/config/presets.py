@@ -23,7 +23,7 @@ SEARCH_PRESETS: dict[str, dict[str, Any]] = {
     # The paper's setting: "max depth=10, width=3, simulations=3".
     "paper": {"simulations": 3, "max_depth": 10, "width": 3},
     # Seconds per task on a laptop CPU, for smoke runs and tests.
-    "tiny": {"simulations": 2, "max_depth": 4, "width": 2, "max_steps": 8},
+    "tiny": {"simulations": 2, "max_depth": 4, "width": 2, "max_moves": 8},
 }
 
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
@@ -82,7 +82,7 @@ def demo_config(env: str) -> RunConfig:
     return RunConfig(
         env=EnvConfig(name=env, max_steps=15),
         policy=PolicyConfig(list_candidates=False, dtype="bfloat16"),
-        search=search_preset("paper", max_steps=8, max_depth=5, prior_temperature=10.0),
+        search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
         # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows
         train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
                            max_length=2048),

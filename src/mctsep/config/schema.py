@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from mctsep.core.errors import ConfigError  # noqa: F401  (re-exported)
 
@@ -123,9 +123,10 @@ class SearchConfig(Section):
     pair_min_visits: int = Field(1, ge=1, description=(
         "... and both children visited at least this often (paper: any visited child; ours). "
         "docs/algorithm.md has what the planner audit measured for it."))
-    max_steps: int = Field(50, ge=1, description=(
-        "Moves of a searched episode (the episode MCTS plays while building its tree); the "
-        "engine's own step cap is env.max_steps."))
+    max_moves: int = Field(50, ge=1, validation_alias=AliasChoices("max_moves", "max_steps"),
+                           description=(
+        "Moves of a searched episode (the episode MCTS plays while building its tree; each move "
+        "runs `simulations` simulations). Configs before 2026-12-17 call it max_steps."))
     exclude_actions: tuple[str, ...] = Field(("help",), description=(
         "Admissible commands never offered to the policy."))
     seed: int = Field(0, description="Seed for sampled expansion (per task: seed and task id).")

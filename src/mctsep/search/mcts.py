@@ -101,7 +101,7 @@ class MCTS:
         tree.snapshots[ROOT] = self.env.snapshot()
         self._at = ROOT
         move_root = ROOT
-        for _ in range(self.cfg.max_steps):
+        for _ in range(self.cfg.max_moves):
             if tree.nodes[move_root].terminal:
                 break
             for _ in range(self.cfg.simulations):

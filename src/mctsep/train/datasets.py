@@ -45,8 +45,14 @@ def sft_rows(trajectories: Iterable[Trajectory], policy: PolicyConfig) -> list[d
             key = (traj.task.id, traj.actions)
             if key not in seen:
                 seen.add(key)
-                rows.append({"messages": _conversation(traj, policy), "task": traj.task.id,
-                             "actions": list(traj.actions), "source": traj.source})
+                rows.append(
+                    {
+                        "messages": _conversation(traj, policy),
+                        "task": traj.task.id,
+                        "actions": list(traj.actions),
+                        "source": traj.source,
+                    }
+                )
             continue
         for t in range(len(traj.actions)):
             prefix = traj.actions[: t + 1]

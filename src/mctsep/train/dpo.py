@@ -31,13 +31,15 @@ from typing import Any
 import torch
 
 from mctsep.config import TrainConfig
-from mctsep.train import common
-from mctsep.train.common import TrainError, TrainResult
+from mctsep.core.errors import TrainError
+from mctsep.train import lora, output, trainer_setup
+from mctsep.train.output import TrainResult
+from mctsep.train.rows import Message, chat_ids, check_messages, fit_prompt_rows, require_rows
 
 
 def clean_dpo_rows(rows: Sequence[Any]) -> list[dict[str, Any]]:
     """Rows with only prompt / chosen / rejected, checked; TrainError names the first bad row."""
-    common.require_rows(rows, "DPO")
+    require_rows(rows, "DPO")
     clean = []
     for i, row in enumerate(rows):
         missing = [k for k in ("prompt", "chosen", "rejected") if k not in row]
@@ -47,11 +49,9 @@ def clean_dpo_rows(rows: Sequence[Any]) -> list[dict[str, Any]]:
                 f"{{'prompt': [...], 'chosen': [assistant], 'rejected': [assistant]}}"
             )
         item = {
-            "prompt": common.check_messages(row["prompt"], f"DPO row {i} 'prompt'"),
-            "chosen": common.check_messages(
-                row["chosen"], f"DPO row {i} 'chosen'", assistant_only=True
-            ),
-            "rejected": common.check_messages(
+            "prompt": check_messages(row["prompt"], f"DPO row {i} 'prompt'"),
+            "chosen": check_messages(row["chosen"], f"DPO row {i} 'chosen'", assistant_only=True),
+            "rejected": check_messages(
                 row["rejected"], f"DPO row {i} 'rejected'", assistant_only=True
             ),
         }
@@ -72,13 +72,115 @@ def concat_adapters(
     from peft import PeftModel
 
     model = PeftModel.from_pretrained(
-        common.load_base(base, dtype), first, adapter_name="first", local_files_only=True
+        lora.load_base(base, dtype), first, adapter_name="first", local_files_only=True
     )
     model.load_adapter(str(second), adapter_name="second", local_files_only=True)
     model.add_weighted_adapter(
         ["first", "second"], [1.0, 1.0], adapter_name="combined", combination_type="cat"
     )
-    common.save_adapter(model, folder, "combined")
+    output.save_adapter(model, folder, "combined")
+
+
+class Reference:
+    """How DPO starts and what it compares against: the model handed to TRL, TRL's fix-ups, saving.
+
+    The default is a fresh LoRA against the base model (DPO without an incoming adapter); each
+    ``train.reference`` mode is one subclass below.
+    """
+
+    name = "base"
+
+    def __init__(self, config: TrainConfig, base: Path, dtype: torch.dtype, adapter: Path | None):
+        self.config, self.base, self.dtype, self.adapter = config, base, dtype, adapter
+
+    def start(self, model: Any) -> tuple[Any, Any]:
+        """(the model DPOTrainer trains, the peft_config it adds, or None)."""
+        return model, lora.lora_config(self.config)
+
+    def after_init(self, trainer: Any) -> None:
+        """Adjust what DPOTrainer set up before training starts."""
+
+    def save(self, trainer: Any, stage: Path) -> None:
+        """Write the trained adapter, on the base model, into ``stage``."""
+        output.save_adapter(trainer.model, stage)
+
+
+class BaseReference(Reference):
+    """``"base"``: train the incoming adapter; the reference is the adapter-disabled base model."""
+
+    def start(self, model: Any) -> tuple[Any, Any]:
+        from peft import PeftModel
+
+        trainable = PeftModel.from_pretrained(
+            model, self.adapter, is_trainable=True, local_files_only=True
+        )
+        return trainable, None
+
+    def after_init(self, trainer: Any) -> None:
+        if "ref" in trainer.model.peft_config:
+            # TRL made a frozen copy of the incoming adapter to serve as reference; without it
+            # TRL's reference is the adapter-disabled base model, which "base" asks for.
+            trainer.model.delete_adapter("ref")
+            trainer.model.set_adapter("default")
+
+
+class StartCopyReference(BaseReference):
+    """``"start_copy"``: train the incoming adapter against TRL's frozen copy of it."""
+
+    name = "start_copy"
+
+    def after_init(self, trainer: Any) -> None:
+        pass
+
+
+class MergedStartReference(Reference):
+    """``"start"``: merge the incoming adapter, train a fresh LoRA on top, concatenate the two."""
+
+    name = "start"
+
+    def start(self, model: Any) -> tuple[Any, Any]:
+        from peft import PeftModel
+
+        merged = PeftModel.from_pretrained(model, self.adapter, local_files_only=True)
+        return merged.merge_and_unload(), lora.lora_config(self.config)
+
+    def save(self, trainer: Any, stage: Path) -> None:
+        assert self.adapter is not None
+        delta = stage / ".delta"
+        output.save_adapter(trainer.model, delta)
+        # The training model is done with: free it before loading the base again.
+        trainer.accelerator.free_memory()  # it holds the prepared model and optimizer
+        trainer.model = trainer.model_wrapped = trainer.optimizer = None
+        trainer_setup.release()
+        concat_adapters(self.base, self.dtype, self.adapter, delta, stage)
+        shutil.rmtree(delta, ignore_errors=True)
+
+
+REFERENCES: dict[str, type[Reference]] = {
+    "base": BaseReference,
+    "start_copy": StartCopyReference,
+    "start": MergedStartReference,
+}
+
+
+def check_reference(config: TrainConfig, adapter: Path | None) -> None:
+    """Refuse, before any model loads, a reference mode TRL cannot build."""
+    if adapter is not None and config.precompute_reference and config.reference == "base":
+        raise TrainError(
+            "precompute_reference: true needs reference 'start' or 'start_copy' when DPO starts "
+            "from an adapter (TRL computes the reference log-probs before 'base' mode's reference "
+            "exists); set train.reference or train.precompute_reference: false"
+        )
+
+
+def reference_for(
+    config: TrainConfig, base: Path, dtype: torch.dtype, adapter: Path | None
+) -> Reference:
+    """The reference mode to train with; without an incoming adapter all modes are the same."""
+    check_reference(config, adapter)
+    if adapter is None:
+        return Reference(config, base, dtype, None)
+    return REFERENCES[config.reference](config, base, dtype, adapter)
 
 
 def train_dpo(
@@ -95,87 +197,64 @@ def train_dpo(
     rewards/accuracies, ... per logging step) to ``out``, atomically.
     """
     from datasets import Dataset
-    from peft import PeftModel
     from trl import DPOConfig, DPOTrainer
 
     config = config or TrainConfig()
-    if adapter is not None and config.precompute_reference and config.reference == "base":
-        raise TrainError(
-            "precompute_reference: true needs reference 'start' or 'start_copy' when DPO starts "
-            "from an adapter (TRL computes the reference log-probs before 'base' mode's reference "
-            "exists); set train.reference or train.precompute_reference: false"
-        )
+    check_reference(config, adapter)
     clean = clean_dpo_rows(rows)
-    base = common.resolve_base(base_model)
-    device, dtype = common.device_and_dtype(config)
-    tokenizer = common.load_tokenizer(base)
+    base = lora.resolve_base(base_model)
+    device, dtype = lora.device_and_dtype(config)
+    tokenizer = lora.load_tokenizer(base)
 
-    def length(prompt: list[common.Message], row: dict[str, Any]) -> int:
-        return max(
-            len(common.chat_ids(tokenizer, prompt + row[key])) for key in ("chosen", "rejected")
-        )
+    def length(prompt: list[Message], row: dict[str, Any]) -> int:
+        return max(len(chat_ids(tokenizer, prompt + row[key])) for key in ("chosen", "rejected"))
 
-    clean, stats = common.fit_prompt_rows(clean, length, config, "DPO")
+    clean, stats = fit_prompt_rows(clean, length, config, "DPO")
 
-    model = common.load_base(base, dtype)
-    peft_config = None
+    model = lora.load_base(base, dtype)
     if adapter is not None:
         adapter = Path(adapter)
-        common.check_adapter_dir(adapter, model, base)
-    if adapter is None:
-        peft_config = common.lora_config(config)
-    elif config.reference == "start":
-        merged = PeftModel.from_pretrained(model, adapter, local_files_only=True)
-        model = merged.merge_and_unload()
-        peft_config = common.lora_config(config)
-    else:
-        model = PeftModel.from_pretrained(model, adapter, is_trainable=True, local_files_only=True)
+        lora.check_adapter_dir(adapter, model, base)
+    reference = reference_for(config, base, dtype, adapter)
+    model, peft_config = reference.start(model)
 
     out = Path(out)
-    with common.staged_dir(out) as stage, common.quiet_threads(config.threads):
+    with output.staged_dir(out) as stage, trainer_setup.quiet_threads(config.threads):
         work = stage / ".work"
         args = DPOConfig(
-            **common.trainer_args(
-                config, work, device, dtype, config.dpo_learning_rate or config.learning_rate,
+            **trainer_setup.trainer_args(
+                config,
+                work,
+                device,
+                dtype,
+                config.dpo_learning_rate or config.learning_rate,
                 config.dpo_epochs,
             ),
             beta=config.beta,
             loss_type=[config.loss_type],
             precompute_ref_log_probs=config.precompute_reference,
         )
-        trainer = common.quiet(DPOTrainer(
-            model=model,
-            ref_model=None,
-            args=args,
-            train_dataset=Dataset.from_list(clean),
-            processing_class=tokenizer,
-            peft_config=peft_config,
-            callbacks=common.callbacks_list(callbacks),
-        ))
-        if adapter is not None and config.reference == "base" and "ref" in model.peft_config:
-            # TRL made a frozen copy of the incoming adapter to serve as reference; without it
-            # TRL's reference is the adapter-disabled base model, which "base" asks for.
-            trainer.model.delete_adapter("ref")
-            trainer.model.set_adapter("default")
+        trainer = trainer_setup.quiet(
+            DPOTrainer(
+                model=model,
+                ref_model=None,
+                args=args,
+                train_dataset=Dataset.from_list(clean),
+                processing_class=tokenizer,
+                peft_config=peft_config,
+                callbacks=trainer_setup.callbacks_list(callbacks),
+            )
+        )
+        del model  # the trainer holds it; MergedStartReference.save frees it before reloading
+        reference.after_init(trainer)
         trainer.train()
         shutil.rmtree(work, ignore_errors=True)
         info = {
             "base_model": str(base),
             "init_adapter": str(adapter) if adapter else None,
-            "reference": config.reference if adapter else "base",
+            "reference": reference.name,
             "config": config.model_dump(mode="json"),
         }
-        if adapter is not None and config.reference == "start":
-            delta = stage / ".delta"
-            common.save_adapter(trainer.model, delta)
-            # The training model is done with: free it before loading the base again.
-            trainer.accelerator.free_memory()  # it holds the prepared model and optimizer
-            trainer.model = trainer.model_wrapped = trainer.optimizer = None
-            model = None
-            common.release()
-            concat_adapters(base, dtype, adapter, delta, stage)
-            shutil.rmtree(delta, ignore_errors=True)
-        else:
-            common.save_adapter(trainer.model, stage)
-        result = common.finish(trainer, stage, out, "dpo", info, stats)
+        reference.save(trainer, stage)
+        result = output.finish(trainer, stage, out, "dpo", info, stats)
     return result

@@ -24,7 +24,10 @@ def expert_trajectories(
 
 
 def replayed_trajectory(
-    env: Env, task: Task, actions: Iterable[str], exclude: Iterable[str] = ("help",),
+    env: Env,
+    task: Task,
+    actions: Iterable[str],
+    exclude: Iterable[str] = ("help",),
     source: str = "expert",
 ) -> Trajectory | None:
     """``actions`` played from the task's start, with the observations and offered actions the

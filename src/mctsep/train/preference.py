@@ -19,11 +19,11 @@ from typing import Any
 
 import torch
 
+from mctsep.core.errors import TrainError
 from mctsep.policy.backends.hf.loading import LoadedModel, load_model
 from mctsep.policy.base import PolicyError
-from mctsep.train import common
-from mctsep.train.common import TrainError
 from mctsep.train.dpo import clean_dpo_rows
+from mctsep.train.rows import Message, chat_ids, common_prefix
 
 
 @dataclass(frozen=True)
@@ -44,15 +44,15 @@ class PreferenceMetrics:
 
 
 def completion_logps(
-    loaded: LoadedModel, prompt: list[common.Message], replies: Sequence[list[common.Message]]
+    loaded: LoadedModel, prompt: list[Message], replies: Sequence[list[Message]]
 ) -> list[tuple[float, int]]:
     """(summed log-prob, token count) of each reply after ``prompt``."""
     tokenizer, model = loaded.tokenizer, loaded.model
-    prompt_ids = common.chat_ids(tokenizer, prompt, generation_prompt=True)
+    prompt_ids = chat_ids(tokenizer, prompt, generation_prompt=True)
     out = []
     for reply in replies:
-        ids = common.chat_ids(tokenizer, prompt + reply)
-        start = common.common_prefix(prompt_ids, ids)
+        ids = chat_ids(tokenizer, prompt + reply)
+        start = common_prefix(prompt_ids, ids)
         n = len(ids) - start
         if n <= 0:
             raise TrainError("a reply renders to no tokens after its prompt")
@@ -119,8 +119,10 @@ def flips(before: Sequence[float], after: Sequence[float]) -> dict[str, int]:
     """Rows whose ranking a training stage changed: with few rows, an accuracy delta of a
     row or two is noise, and these counts (a paired sign test's inputs) show it."""
     pairs = list(zip(before, after, strict=True))
-    return {"to_right": sum(b <= 0 < a for b, a in pairs),
-            "to_wrong": sum(a <= 0 < b for b, a in pairs)}
+    return {
+        "to_right": sum(b <= 0 < a for b, a in pairs),
+        "to_wrong": sum(a <= 0 < b for b, a in pairs),
+    }
 
 
 def preference_record(
@@ -129,8 +131,13 @@ def preference_record(
     """An iteration's preference.json: held-out metrics before and after DPO (``asdict`` of
     PreferenceMetrics, None without held-out rows) and the rows whose ranking flipped."""
     changed = flips(before["row_gaps"], after["row_gaps"]) if before and after else None
-    return {"before": before, "after": after, "flips": changed, "rows": rows,
-            "train_rows": train_rows}
+    return {
+        "before": before,
+        "after": after,
+        "flips": changed,
+        "rows": rows,
+        "train_rows": train_rows,
+    }
 
 
 def preference_accuracy(

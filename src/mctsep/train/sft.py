@@ -23,27 +23,40 @@ from pathlib import Path
 from typing import Any
 
 from mctsep.config import TrainConfig
-from mctsep.train import common
-from mctsep.train.common import TrainError, TrainResult
+from mctsep.core.errors import TrainError
+from mctsep.train import lora, output, trainer_setup
+from mctsep.train.output import TrainResult
+from mctsep.train.rows import (
+    Message,
+    RowStats,
+    chat_ids,
+    check_messages,
+    common_prefix,
+    fit_prompt_rows,
+    report_fit,
+    require_rows,
+)
 
 
 def _clean_rows(rows: Sequence[Any]) -> tuple[str, list[dict[str, Any]]]:
     """("prompt_completion" | "messages", rows with only the keys TRL needs), or TrainError."""
-    common.require_rows(rows, "SFT")
+    require_rows(rows, "SFT")
     kinds = set()
     clean = []
     for i, row in enumerate(rows):
         if "prompt" in row and "completion" in row:
             kinds.add("prompt_completion")
-            clean.append({
-                "prompt": common.check_messages(row["prompt"], f"SFT row {i} 'prompt'"),
-                "completion": common.check_messages(
-                    row["completion"], f"SFT row {i} 'completion'", assistant_only=True
-                ),
-            })
+            clean.append(
+                {
+                    "prompt": check_messages(row["prompt"], f"SFT row {i} 'prompt'"),
+                    "completion": check_messages(
+                        row["completion"], f"SFT row {i} 'completion'", assistant_only=True
+                    ),
+                }
+            )
         elif "messages" in row:
             kinds.add("messages")
-            messages = common.check_messages(row["messages"], f"SFT row {i} 'messages'")
+            messages = check_messages(row["messages"], f"SFT row {i} 'messages'")
             if not any(m["role"] == "assistant" for m in messages[1:]):
                 raise TrainError(f"SFT row {i} 'messages' has no assistant turn to train on")
             clean.append({"messages": messages})
@@ -57,39 +70,39 @@ def _clean_rows(rows: Sequence[Any]) -> tuple[str, list[dict[str, Any]]]:
     return kinds.pop(), clean
 
 
-def tokenize_conversation(tokenizer: Any, messages: list[common.Message]) -> dict[str, list[int]]:
+def tokenize_conversation(tokenizer: Any, messages: list[Message]) -> dict[str, list[int]]:
     """input_ids of the conversation, labels = the ids on assistant turns and -100 elsewhere.
 
     Each assistant turn spans from the end of the rendered conversation before it (with the
     generation prompt) to the end of the conversation through it, the same boundaries TRL draws
     for a prompt-completion row; so both formats train the same tokens.
     """
-    ids = common.chat_ids(tokenizer, messages)
+    ids = chat_ids(tokenizer, messages)
     labels = [-100] * len(ids)
     for i, msg in enumerate(messages):
         if msg["role"] != "assistant" or i == 0:
             continue
-        before = common.chat_ids(tokenizer, messages[:i], generation_prompt=True)
-        through = common.chat_ids(tokenizer, messages[: i + 1])
+        before = chat_ids(tokenizer, messages[:i], generation_prompt=True)
+        through = chat_ids(tokenizer, messages[: i + 1])
         if ids[: len(through)] != through:
             raise TrainError(
                 "the chat template renders a conversation's start differently once more turns "
                 "follow, so assistant turns cannot be located: use prompt/completion SFT rows"
             )
-        start = common.common_prefix(before, through)
+        start = common_prefix(before, through)
         labels[start : len(through)] = ids[start : len(through)]
     return {"input_ids": ids, "labels": labels}
 
 
 def _fit_conversations(
     rows: list[dict[str, Any]], tokenizer: Any, config: TrainConfig
-) -> tuple[list[dict[str, Any]], common.RowStats]:
+) -> tuple[list[dict[str, Any]], RowStats]:
     """Tokenised {"messages"} rows; a trajectory longer than max_length is dropped (or error).
 
     Trimming a whole trajectory's history would change the context of its later actions only
     partly, so it is not attempted; prompt/completion rows trim per step instead.
     """
-    stats = common.RowStats(total=len(rows))
+    stats = RowStats(total=len(rows))
     kept = []
     for i, row in enumerate(rows):
         encoded = tokenize_conversation(tokenizer, row["messages"])
@@ -103,7 +116,7 @@ def _fit_conversations(
             continue
         stats.longest = max(stats.longest, n)
         kept.append(encoded)
-    common.report_fit(stats, config, "SFT")
+    report_fit(stats, config, "SFT")
     return kept, stats
 
 
@@ -127,52 +140,54 @@ def train_sft(
 
     config = config or TrainConfig()
     kind, clean = _clean_rows(rows)
-    base = common.resolve_base(base_model)
-    device, dtype = common.device_and_dtype(config)
-    tokenizer = common.load_tokenizer(base)
+    base = lora.resolve_base(base_model)
+    device, dtype = lora.device_and_dtype(config)
+    tokenizer = lora.load_tokenizer(base)
     if kind == "prompt_completion":
 
-        def length(prompt: list[common.Message], row: dict[str, Any]) -> int:
-            return len(common.chat_ids(tokenizer, prompt + row["completion"]))
+        def length(prompt: list[Message], row: dict[str, Any]) -> int:
+            return len(chat_ids(tokenizer, prompt + row["completion"]))
 
-        clean, stats = common.fit_prompt_rows(clean, length, config, "SFT")
+        clean, stats = fit_prompt_rows(clean, length, config, "SFT")
     else:
         clean, stats = _fit_conversations(clean, tokenizer, config)
 
-    model = common.load_base(base, dtype)
+    model = lora.load_base(base, dtype)
     peft_config = None
     if adapter is not None:
         adapter = Path(adapter)
-        common.check_adapter_dir(adapter, model, base)
+        lora.check_adapter_dir(adapter, model, base)
         model = PeftModel.from_pretrained(model, adapter, is_trainable=True, local_files_only=True)
     else:
-        peft_config = common.lora_config(config)
+        peft_config = lora.lora_config(config)
 
     out = Path(out)
-    with common.staged_dir(out) as stage, common.quiet_threads(config.threads):
+    with output.staged_dir(out) as stage, trainer_setup.quiet_threads(config.threads):
         work = stage / ".work"
         args = SFTConfig(
-            **common.trainer_args(config, work, device, dtype, config.learning_rate),
+            **trainer_setup.trainer_args(config, work, device, dtype, config.learning_rate),
             # prompt-completion: TRL masks the prompt; messages: our labels are used as they are
             completion_only_loss=True if kind == "prompt_completion" else None,
             packing=False,
         )
-        trainer = common.quiet(SFTTrainer(
-            model=model,
-            args=args,
-            train_dataset=Dataset.from_list(clean),
-            processing_class=tokenizer,
-            peft_config=peft_config,
-            callbacks=common.callbacks_list(callbacks),
-        ))
+        trainer = trainer_setup.quiet(
+            SFTTrainer(
+                model=model,
+                args=args,
+                train_dataset=Dataset.from_list(clean),
+                processing_class=tokenizer,
+                peft_config=peft_config,
+                callbacks=trainer_setup.callbacks_list(callbacks),
+            )
+        )
         trainer.train()
         shutil.rmtree(work, ignore_errors=True)
-        common.save_adapter(trainer.model, stage)
+        output.save_adapter(trainer.model, stage)
         info = {
             "base_model": str(base),
             "init_adapter": str(adapter) if adapter else None,
             "row_format": kind,
             "config": config.model_dump(mode="json"),
         }
-        result = common.finish(trainer, stage, out, "sft", info, stats)
+        result = output.finish(trainer, stage, out, "sft", info, stats)
     return result
