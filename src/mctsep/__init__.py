@@ -11,6 +11,10 @@ cheap (no torch, no engine).
 
 from __future__ import annotations
 
+import mctsep.core.offline  # noqa: F401  (first: hub offline before any hub library is imported)
+
+# isort: split
+
 import importlib
 from typing import Any
 

@@ -6,6 +6,10 @@
 Each stage reads the files of earlier stages and writes its own (``layout.RunLayout``); a stage
 whose final file exists is skipped, and the long stages (search, evaluation) resume per task,
 so ``mctsep run --resume DIR`` continues a killed run without redoing finished work.
+
+A training stage writes its adapter to ``.<name>.pending`` (atomically), then its logs and
+metrics, and renames the adapter into place last: the final name is the stage's marker. A
+pending adapter found on resume is complete, so only the files after it are written again.
 """
 
 from __future__ import annotations
@@ -21,14 +25,16 @@ from typing import Any
 import yaml
 
 from mctsep.config import ConfigError, RunConfig
+from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
+from mctsep.core.errors import TrainError
 from mctsep.core.layout import RunLayout
 from mctsep.core.sampling import stratified
 from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import make_env, slug_of, task_source
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
-from mctsep.train.expert import expert_trajectories
+from mctsep.train.expert import expert_data
 
 Say = Callable[[str], None]
 
@@ -71,6 +77,19 @@ class Pipeline:
         from mctsep.policy.backends.hf.loading import resolve_model_path
 
         self.base_model = str(resolve_model_path(cfg.policy.model))
+        self.check()
+
+    def check(self) -> None:
+        """What can be checked before any model loads or episode runs: the splits exist."""
+        loop = self.cfg.loop
+        splits = self.source.splits()
+        wanted = {"loop.expert_split": loop.expert_split, "loop.eval_split": loop.eval_split}
+        if loop.iterations:
+            wanted["loop.search_split"] = loop.search_split
+        for key, split in wanted.items():
+            if split not in splits:
+                raise ConfigError(f"{key}={split}: the {self.cfg.env.name} data has no such "
+                                  f"split (it has {', '.join(splits) or 'none'})")
 
     @property
     def env(self) -> Env:
@@ -83,6 +102,9 @@ class Pipeline:
     def run(self) -> None:
         save_config(self.cfg, self.layout)
         loop = self.cfg.loop
+        # D_expert first, before the base evaluation: replaying walkthroughs takes seconds, and a
+        # cap shorter than them is an error better met before anything expensive runs.
+        self.expert_rows_file()
         if loop.eval_base:
             self.evaluate(None, self.layout.eval_base, "base model")
         self.expert_sft()
@@ -101,18 +123,42 @@ class Pipeline:
         out = self.layout.adapter(0)
         if out.exists():
             return
+        rows = read_jsonl(self.expert_rows_file())
+
+        def train(pending: Path) -> None:
+            self.say(f"phase 1: SFT on {len(rows)} expert rows")
+            train_sft(self.base_model, rows, pending, self.cfg.train, adapter=None,
+                      callbacks=self._bar("phase 1: SFT"))
+
+        def logs(pending: Path) -> None:
+            write_json(self.layout.iteration(0) / "sft_log.json", _log_history(pending), indent=1)
+
+        _adapter_stage(out, train, logs, "expert_sft")
+
+    def expert_rows_file(self) -> Path:
+        """iter_0/expert_sft.jsonl, written once (D_expert does not change on resume)."""
+        path = self.layout.iteration(0) / "expert_sft.jsonl"
+        if not path.exists():
+            write_jsonl(path, self.expert_rows())
+            failpoints.reached("stage.expert_rows.done")
+        return path
+
+    def expert_rows(self) -> list[dict[str, Any]]:
+        """D_expert as SFT rows; an error, not an empty file, when no walkthrough wins."""
         loop = self.cfg.loop
-        rows_path = self.layout.iteration(0) / "expert_sft.jsonl"
-        if not rows_path.exists():
-            tasks = self.sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
-            self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
-            trajectories = expert_trajectories(self.env, tasks, self.cfg.search.exclude_actions)
-            write_jsonl(rows_path, sft_rows(trajectories, self.cfg.policy))
-        rows = read_jsonl(rows_path)
-        self.say(f"phase 1: SFT on {len(rows)} expert rows")
-        result = train_sft(self.base_model, rows, out, self.cfg.train, adapter=None,
-                           callbacks=self._bar("phase 1: SFT"))
-        write_json(self.layout.iteration(0) / "sft_log.json", result.log_history, indent=1)
+        tasks = self.sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
+        self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
+        data = expert_data(self.env, tasks, self.cfg.search.exclude_actions)
+        cap = self.cfg.env.max_steps
+        if not data.trajectories:
+            raise TrainError(
+                f"none of the {len(tasks)} expert walkthroughs wins within env.max_steps={cap} "
+                f"(the longest has {data.longest_plan} steps): raise env.max_steps")
+        if data.not_won:
+            self.say(f"phase 1: warning: {data.not_won} of {len(tasks)} walkthroughs do not win "
+                     f"within env.max_steps={cap} (longest: {data.longest_plan} steps); "
+                     "they are left out of D_expert")
+        return sft_rows(data.trajectories, self.cfg.policy)
 
     def search(self, i: int) -> None:
         from mctsep.collect import collect, make_searcher, read_failures
@@ -136,6 +182,7 @@ class Pipeline:
         )
         del searcher
         gc.collect()
+        failpoints.reached(f"stage.search_{i}.done")
         b = sum(y.trajectories for y in yields)
         p = sum(y.pairs for y in yields)
         self.say(f"iteration {i}: |B| = {b}, |P| = {p}")
@@ -149,15 +196,22 @@ class Pipeline:
         if out.exists():
             return
         rows = read_jsonl(self.layout.search(i) / "sft.jsonl")
-        if not rows:
-            self.say(f"iteration {i}: B is empty; the policy passes to DPO unchanged")
-            _copy_adapter(self.layout.adapter(i - 1), out)
-            return
-        self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
-        result = train_sft(self.base_model, rows, out, self.cfg.train,
-                           adapter=self.layout.adapter(i - 1),
-                           callbacks=self._bar(f"iter {i}: SFT"))
-        write_json(self.layout.iteration(i) / "sft_log.json", result.log_history, indent=1)
+        log = self.layout.iteration(i) / "sft_log.json"
+
+        def train(pending: Path) -> None:
+            if not rows:
+                self.say(f"iteration {i}: B is empty; the policy passes to DPO unchanged")
+                _copy_adapter(self.layout.adapter(i - 1), pending)
+                return
+            self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
+            train_sft(self.base_model, rows, pending, self.cfg.train,
+                      adapter=self.layout.adapter(i - 1), callbacks=self._bar(f"iter {i}: SFT"))
+
+        def logs(pending: Path) -> None:
+            if rows:
+                write_json(log, _log_history(pending), indent=1)
+
+        _adapter_stage(out, train, logs, f"sft_{i}")
 
     def dpo_on_p(self, i: int) -> None:
         from mctsep.train.dpo import train_dpo
@@ -167,27 +221,36 @@ class Pipeline:
         if out.exists():
             return
         it = self.layout.iteration(i)
+        start = self.layout.adapter_sft(i)
         rows = read_jsonl(self.layout.search(i) / "dpo.jsonl")
         train, heldout = split_by_task(rows, self.cfg.loop.heldout_fraction, self.cfg.loop.seed)
         write_jsonl(it / "dpo_train.jsonl", train)
         write_jsonl(it / "dpo_heldout.jsonl", heldout)
-        if not train:
-            self.say(f"iteration {i}: P is empty; no DPO")
-            _copy_adapter(self.layout.adapter_sft(i), out)
-            return
-        before = _metrics(preference_metrics, self.base_model, self.layout.adapter_sft(i), heldout)
-        self.say(f"iteration {i}: DPO on {len(train)} pairs ({len(heldout)} held out)")
-        result = train_dpo(self.base_model, train, out, self.cfg.train,
-                           adapter=self.layout.adapter_sft(i),
-                           callbacks=self._bar(f"iter {i}: DPO"))
-        write_json(it / "dpo_log.json", result.log_history, indent=1)
-        after = _metrics(preference_metrics, self.base_model, out, heldout)
-        record = preference_record(before, after, len(heldout), len(train))
-        write_json(it / "preference.json", record, indent=1)
-        if changed := record["flips"]:
-            self.say(f"iteration {i}: held-out preference accuracy "
-                     f"{before['accuracy']:.2f} -> {after['accuracy']:.2f} "
-                     f"({changed['to_right']} rows became right, {changed['to_wrong']} wrong)")
+
+        def train_on_p(pending: Path) -> None:
+            if not train:
+                self.say(f"iteration {i}: P is empty; no DPO")
+                _copy_adapter(start, pending)
+                return
+            self.say(f"iteration {i}: DPO on {len(train)} pairs ({len(heldout)} held out)")
+            train_dpo(self.base_model, train, pending, self.cfg.train, adapter=start,
+                      callbacks=self._bar(f"iter {i}: DPO"))
+
+        def logs_and_metrics(pending: Path) -> None:
+            if not train:
+                return
+            write_json(it / "dpo_log.json", _log_history(pending), indent=1)
+            before = _metrics(preference_metrics, self.base_model, start, heldout)
+            after = _metrics(preference_metrics, self.base_model, pending, heldout)
+            record = preference_record(before, after, len(heldout), len(train))
+            write_json(it / "preference.json", record, indent=1)
+            if changed := record["flips"]:
+                self.say(f"iteration {i}: held-out preference accuracy "
+                         f"{before['accuracy']:.2f} -> {after['accuracy']:.2f} "
+                         f"({changed['to_right']} rows became right, {changed['to_wrong']} "
+                         "wrong)")
+
+        _adapter_stage(out, train_on_p, logs_and_metrics, f"dpo_{i}")
 
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
         from mctsep.evaluate import evaluate
@@ -209,6 +272,8 @@ class Pipeline:
         )
         del policy
         gc.collect()
+        stage = "_".join(out.relative_to(self.layout.root).parts)  # eval_base, iter_1_eval
+        failpoints.reached(f"stage.{stage}.done")
         o = report["overall"]
         self.say(f"eval {label}: success {o['success_rate']:.2f} ({o['successes']}/{o['tasks']}), "
                  f"steps {o['steps_all']:.1f}")
@@ -255,6 +320,27 @@ def split_by_task(
         forced = tasks[-1]  # keep at least one task out, or there is nothing to measure
         return [r for r in rows if r["task"] != forced], [r for r in rows if r["task"] == forced]
     return [r for r in rows if not held(r["task"])], [r for r in rows if held(r["task"])]
+
+
+def _adapter_stage(
+    final: Path, train: Callable[[Path], None], finish: Callable[[Path], None], name: str
+) -> None:
+    """Train into ``.<final>.pending`` (unless a finished one is there), write the files that
+    depend on it with ``finish``, then rename it to ``final``: the stage's marker, written last."""
+    pending = final.with_name(f".{final.name}.pending")
+    if not pending.exists():
+        train(pending)  # the trainers rename a complete adapter folder into place
+        failpoints.reached("adapter.saved")
+    finish(pending)
+    failpoints.reached("adapter.logs")
+    pending.rename(final)
+    failpoints.reached(f"stage.{name}.done")
+
+
+def _log_history(adapter: Path) -> list[dict[str, Any]]:
+    from mctsep.train.output import read_log
+
+    return read_log(adapter)["log_history"]
 
 
 def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]]) -> dict | None:

@@ -1,6 +1,15 @@
-"""The typer application and the error boundary around it."""
+"""The typer application and the one error boundary around it.
+
+Exit codes: 0 all is well; 1 a check found a failure (``verify``, ``envs expert``); 2 bad input
+of any kind (a usage error, a config that does not validate, a path that cannot be read or
+written, a file that does not parse), printed as one line on stderr; 130 interrupted.
+"""
 
 from __future__ import annotations
+
+import mctsep.core.offline  # noqa: F401  (first: hub libraries offline before anything imports them)
+
+# isort: split
 
 import sys
 
@@ -18,7 +27,7 @@ from mctsep.cli import (
     run_cmd,
     search_cmd,
 )
-from mctsep.cli.errors import user_errors
+from mctsep.cli.errors import click_exceptions, one_line, user_errors
 
 app = typer.Typer(
     name="mctsep",
@@ -40,22 +49,36 @@ app.command("config")(config_cmd.config)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: user errors print one line naming the problem and exit 2."""
-    err = Console(stderr=True)
+    """Entry point: run the command, map every way it can end onto an exit code."""
+    err = Console(stderr=True, soft_wrap=True)
+    # typer ships its own copy of click: catch the exception classes of both.
+    kinds = click_exceptions()
     try:
-        app(args=argv, standalone_mode=False)
-    except user_errors() as exc:
-        err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        code = app(args=argv, standalone_mode=False)
+    except kinds.no_args as exc:  # bare `mctsep` or `mctsep envs`: the help, as click does
+        click.echo(exc.ctx.get_help() if exc.ctx else "see mctsep --help", err=True)
         return 2
-    except click.exceptions.Exit as exc:
+    except kinds.usage as exc:
+        command = exc.ctx.command_path if exc.ctx else "mctsep"
+        err.print(f"[bold red]error:[/] {command}: {one_line(exc.format_message())} "
+                  f"(see {command} --help)", highlight=False)
+        return 2
+    except kinds.exit as exc:
         return exc.exit_code
-    except click.exceptions.Abort:
+    except kinds.abort:
         err.print("aborted")
         return 130
-    except click.ClickException as exc:
-        exc.show()
-        return exc.exit_code
-    return 0
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        return 130
+    except kinds.click as exc:
+        err.print(f"[bold red]error:[/] {one_line(exc.format_message())}", highlight=False)
+        return exc.exit_code or 2
+    except user_errors() as exc:
+        err.print(f"[bold red]error:[/] {one_line(str(exc))}", highlight=False)
+        return 2
+    # standalone_mode=False: click returns typer.Exit's code instead of raising it
+    return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":

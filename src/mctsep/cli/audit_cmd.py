@@ -13,6 +13,7 @@ from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.config import ConfigError
 from mctsep.core.atomic import write_json
+from mctsep.core.folder import ensure_writable
 from mctsep.envs.registry import make_env, task_source
 
 if TYPE_CHECKING:
@@ -36,13 +37,21 @@ def audit(
 
     if not pairs.is_file():
         raise ConfigError(f"{pairs} not found: pass a dpo.jsonl written by `mctsep search`")
+    if preference is not None:  # checked now, not after the whole audit has run
+        _read_preference(preference)
+    if out is not None:
+        ensure_writable(out.parent, "--out's folder")
+        if out.is_dir():
+            raise ConfigError(f"--out {out} is a folder: pass a file path (verdicts.json)")
     rows = read_jsonl(pairs)
     if not rows:
         raise ConfigError(f"{pairs} holds no rows: nothing to audit")
-    missing = sorted({"task", "actions", "chosen", "rejected"} - rows[0].keys())
-    if missing:
-        raise ConfigError(f"{pairs} rows lack {', '.join(missing)}: audit needs the DPO rows of "
-                          "`mctsep search` (they name the task and the actions before the pair)")
+    for number, row in enumerate(rows, start=1):
+        missing = sorted({"task", "actions", "chosen", "rejected"} - row.keys())
+        if missing:
+            raise ConfigError(f"{pairs}: row {number} lacks {', '.join(missing)}: audit needs the "
+                              "DPO rows of `mctsep search` (they name the task and the actions "
+                              "before the pair)")
     source = task_source(env, data)
     # Listing a split reads every game file (train: 3,553); list only the ones the rows name.
     named = [s for s in source.splits() if any(f"/{s}/" in r["task"] for r in rows)]
@@ -72,14 +81,18 @@ def audit(
         console.print(f"verdicts -> {out}", highlight=False)
 
 
-def _oracle(audits: list[PairAudit], preference: Path) -> dict[str, dict]:
-    import json
-
-    from mctsep.analysis.label_audit import oracle_accuracy
+def _read_preference(preference: Path) -> dict:
+    from mctsep.core.files import read_json
 
     if not preference.is_file():
         raise ConfigError(f"{preference} not found: pass an iteration's preference.json")
-    data = json.loads(preference.read_text())
+    return read_json(preference, dict, "pass an iteration's preference.json")
+
+
+def _oracle(audits: list[PairAudit], preference: Path) -> dict[str, dict]:
+    from mctsep.analysis.label_audit import oracle_accuracy
+
+    data = _read_preference(preference)
     found = {}
     for stage in ("before", "after"):
         gaps = (data.get(stage) or {}).get("row_gaps")

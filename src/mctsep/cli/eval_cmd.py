@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
@@ -12,6 +13,11 @@ from mctsep.cli.options import CONFIG, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.config import ConfigError
 from mctsep.core.atomic import atomic_open
+
+if TYPE_CHECKING:
+    from mctsep.config import RunConfig
+    from mctsep.core.types import Task
+    from mctsep.envs.registry import EnvSpec
 
 console = Console()
 
@@ -26,18 +32,25 @@ def evaluate(
         None, "--env", help="A registered environment (default: alfworld)."
     ),
     split: str | None = typer.Option(None, help="Split to evaluate on (default: the env's)."),
-    limit: int | None = typer.Option(None, help="The first N tasks of the split, in order."),
-    max_steps: int | None = typer.Option(None, help="Step cap per episode (default: 50)."),
+    limit: int | None = typer.Option(
+        None, min=1, help="The first N tasks of the split, in order."
+    ),
+    max_steps: int | None = typer.Option(
+        None, min=1, help="Step cap per episode (default: 50)."
+    ),
     decode: str = typer.Option("score", help="score (candidate scoring) or generate (free text)."),
     data: str | None = typer.Option(
         None, help="The environment's data folder (ALFWorld: default $ALFWORLD_DATA)."
     ),
+    force: bool = typer.Option(False, "--force", help="Empty --out first and start over."),
 ) -> None:
-    """Evaluate a policy: success rate and steps per task type, as in the paper."""
+    """Evaluate a policy: success rate and steps per task type, as in the paper.
+
+    --out remembers the model, adapter and settings that made it: evaluating another policy
+    into it is refused (pass another --out, or --force)."""
+    from mctsep.core.folder import claim, ensure_writable
     from mctsep.envs import registry
-    from mctsep.evaluate import comparison_table
-    from mctsep.evaluate import evaluate as run_eval
-    from mctsep.policy.factory import make_policy
+    from mctsep.provenance import eval_settings
 
     if decode not in ("score", "generate"):
         raise ConfigError(f"--decode must be 'score' or 'generate', not '{decode}'")
@@ -50,6 +63,19 @@ def evaluate(
     tasks = spec.tasks(cfg.env.data_path).tasks(split)[:limit]
     if not tasks:
         raise ConfigError(f"no tasks selected from split '{split}' (--limit {limit})")
+    ensure_writable(out)
+    with claim(out, "eval", eval_settings(cfg, split, decode), force=force):
+        _play(cfg, spec, tasks, split, decode, out)
+
+
+def _play(
+    cfg: RunConfig, spec: EnvSpec, tasks: list[Task], split: str, decode: str, out: Path
+) -> None:
+    """Load the policy, play every task not yet played, write the tables."""
+    from mctsep.evaluate import comparison_table
+    from mctsep.evaluate import evaluate as run_eval
+    from mctsep.policy.factory import make_policy
+
     with console.status("loading the policy"):
         policy = make_policy(cfg.policy)
     game = spec.make(cfg.env.max_steps)

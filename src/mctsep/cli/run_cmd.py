@@ -39,11 +39,12 @@ def run(
         None, "--env", help="A registered environment (default: alfworld)."
     ),
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
-    iterations: int | None = typer.Option(None, help="T, the MCTS-EP iterations."),
+    iterations: int | None = typer.Option(None, min=0, help="T, the MCTS-EP iterations."),
     workers: int | None = typer.Option(None, min=1, help="Ray workers for search (1: no Ray)."),
     ray_address: str | None = typer.Option(
         None, help="An existing Ray cluster ('auto' or host:port); default: a local Ray."
     ),
+    force: bool = typer.Option(False, "--force", help="Empty --out first and start over."),
 ) -> None:
     """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
 
@@ -61,6 +62,8 @@ def run(
         if bad:
             raise ConfigError(f"--resume with --set {bad[0]}: only parallel.* may change when "
                               "a run continues (start a new --out to change the rest)")
+        if force:
+            raise ConfigError("--resume continues a run; --force starts one over: choose one")
         cfg, root = load_config(resume), resume
         cfg = apply_overrides(cfg, {k: v for k, v in scale.items() if v is not None},
                               where="option")
@@ -68,23 +71,29 @@ def run(
     else:
         if out is None:
             raise ConfigError("give --out DIR for a new run, or --resume DIR to continue one")
-        if RunLayout(out).config.exists():
-            raise ConfigError(f"{out} already holds a run: continue it with --resume {out}")
+        if RunLayout(out).config.exists() and not force:
+            raise ConfigError(f"{out} already holds a run: continue it with --resume {out}, or "
+                              "pass --force to start it over")
         cfg = build_config(config, preset, sets, default_preset="cpu", env=env, flags={
             "policy.model": model, "loop.iterations": iterations, **scale,
         })
         root = out
-    execute(cfg, root)
+    execute(cfg, root, force=force)
 
 
-def execute(cfg: RunConfig, root: Path) -> None:
+def execute(cfg: RunConfig, root: Path, force: bool = False) -> None:
+    """Check everything cheap, claim the folder (its settings, one writer), then run."""
+    from mctsep.core.folder import claim, ensure_writable
     from mctsep.pipeline import Pipeline
+    from mctsep.provenance import run_settings
 
     start = time.perf_counter()
+    ensure_writable(root)
     with task_progress(console) as bars:
-        pipeline = Pipeline(cfg, root, say=lambda m: bars.console.print(m, highlight=False),
-                            bars=bars)
-        pipeline.run()
+        say = lambda m: bars.console.print(m, highlight=False)  # noqa: E731
+        pipeline = Pipeline(cfg, root, say=say, bars=bars)  # validates before writing
+        with claim(root, "run", run_settings(cfg), force=force):
+            pipeline.run()
     print_table(console, stage_table(root))
     try:
         from mctsep.report import build_report

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -29,7 +28,9 @@ def search(
     split: str | None = typer.Option(
         None, help="Split to take tasks from (default: the env's train split)."
     ),
-    tasks: int | None = typer.Option(None, "--tasks", help="N tasks of the split (default: all)."),
+    tasks: int | None = typer.Option(
+        None, "--tasks", min=1, help="N tasks of the split (default: all)."
+    ),
     sample: str = typer.Option(
         "first", help="Which N: 'first' in the split's order, or 'stratified' over task types."
     ),
@@ -45,13 +46,19 @@ def search(
     workers: int | None = typer.Option(
         None, min=1, help="Ray workers searching at once (1: no Ray)."
     ),
+    force: bool = typer.Option(False, "--force", help="Empty --out first and start over."),
 ) -> None:
     """Run MCTS on tasks and write trees, B (sft.jsonl) and P (dpo.jsonl).
 
     Every search constant is a config field: --set search.simulations=5, --set
-    search.use_critic=false, --set parallel.task_timeout=600, ..."""
+    search.use_critic=false, --set parallel.task_timeout=600, ...
+
+    --out remembers the settings that made it: a second search with other settings is refused
+    (pass another --out, or --force); more tasks or more workers extend it."""
     from mctsep.collect import collect, make_searcher, read_failures
+    from mctsep.core.folder import claim, ensure_writable
     from mctsep.envs import registry
+    from mctsep.provenance import search_settings
 
     if sample not in ("first", "stratified"):
         raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
@@ -65,6 +72,7 @@ def search(
     chosen = pool[:tasks] if sample == "first" else stratified(pool, tasks, cfg.search.seed)
     if not chosen:
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
+    ensure_writable(out)
     # A searched episode is capped by its moves: the engine stops at search.max_moves too.
     engine_cfg = cfg.env.model_copy(update={"max_steps": cfg.search.max_moves})
 
@@ -74,13 +82,15 @@ def search(
         with console.status("loading the policy"):
             return make_policy(policy_cfg)
 
-    searcher = make_searcher(engine_cfg, cfg.policy, cfg.search, cfg.parallel, build_policy)
-    where = f" on {cfg.parallel.workers} workers" if cfg.parallel.distributed else ""
-    with task_progress(console) as bar:
-        budget = preset or (str(config) if config else "paper")
-        job = bar.add_task(f"MCTS ({budget}) on {split}{where}", total=len(chosen))
-        yields = collect(searcher, chosen, cfg.search, cfg.policy, out,
-                         on_task=lambda _y: bar.advance(job))
+    settings = search_settings(cfg, engine_cfg.max_steps)
+    with claim(out, "search", settings, force=force):
+        searcher = make_searcher(engine_cfg, cfg.policy, cfg.search, cfg.parallel, build_policy)
+        where = f" on {cfg.parallel.workers} workers" if cfg.parallel.distributed else ""
+        with task_progress(console) as bar:
+            budget = preset or (str(config) if config else "paper")
+            job = bar.add_task(f"MCTS ({budget}) on {split}{where}", total=len(chosen))
+            yields = collect(searcher, chosen, cfg.search, cfg.policy, out,
+                             on_task=lambda _y: bar.advance(job))
     print_summary(yields)
     print_failures(read_failures(out))
     console.print(f"trees, trajectories.jsonl, sft.jsonl, dpo.jsonl -> {out}", highlight=False)
@@ -127,13 +137,18 @@ def verify(
     folder: Path = typer.Argument(..., help="A `mctsep search` output folder."),
 ) -> None:
     """Replay every B trajectory in a fresh environment; report how many reach won."""
+    from mctsep.core.files import DataError, read_jsonl
     from mctsep.envs.base import Env
     from mctsep.envs.registry import engine_of, resolve_task
 
     path = folder / "trajectories.jsonl"
     if not path.exists():
         raise ConfigError(f"{path} not found: pass a folder written by `mctsep search`")
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = read_jsonl(path, "pass the trajectories.jsonl `mctsep search` wrote")
+    for number, row in enumerate(rows, start=1):
+        if not isinstance(row.get("task"), str) or not isinstance(row.get("actions"), list):
+            raise DataError(f"{path}: row {number} has no task and actions list: pass the "
+                            "trajectories.jsonl `mctsep search` wrote")
     engines: dict[str, Env] = {}
     won = 0
     failures = []

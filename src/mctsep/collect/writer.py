@@ -16,14 +16,15 @@ workers (``collect.ray_pool``); either way only this module writes the folder.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterable
 from dataclasses import asdict
 from pathlib import Path
 
 from mctsep.collect.base import Searcher, TaskFailure, TaskYield
 from mctsep.config import PolicyConfig, SearchConfig
+from mctsep.core import failpoints
 from mctsep.core.atomic import write_json
+from mctsep.core.files import read_json
 from mctsep.core.types import Task
 from mctsep.envs.registry import slug_of
 from mctsep.search.extract import Preference, preference_pairs, success_trajectories
@@ -64,6 +65,7 @@ def collect(
     def deliver(task: Task, tree: Tree, attempts: int) -> None:
         tree.save(out / "trees" / tree_name(task))
         record(task, tree, False, attempts)
+        failpoints.reached("collect.task")
 
     pending = []
     for task in tasks:
@@ -75,12 +77,13 @@ def collect(
     failures = searcher.run(pending, deliver) if pending else []
     done = [t for t in tasks if t.id in trees]
     write_datasets([trees[t.id] for t in done], search, policy_cfg, out)
-    write_json(out / "summary.json", [asdict(yields[t.id]) for t in done], indent=1)
     failed_path = out / "failures.json"
     if failures:
         write_json(failed_path, [asdict(f) for f in failures], indent=1)
     elif failed_path.exists():
         failed_path.unlink()  # an earlier run's failures, now searched
+    # Last: summary.json is the marker of a finished collection (pipeline.Pipeline.search).
+    write_json(out / "summary.json", [asdict(yields[t.id]) for t in done], indent=1)
     return [yields[t.id] for t in done]
 
 
@@ -88,7 +91,8 @@ def read_failures(out: Path) -> list[TaskFailure]:
     path = out / "failures.json"
     if not path.exists():
         return []
-    return [TaskFailure(**row) for row in json.loads(path.read_text())]
+    return [TaskFailure(**row) for row in read_json(path, list, "delete it (a search retries "
+                                                     "every task without a tree)")]
 
 
 def pairs_of(tree: Tree, search: SearchConfig) -> list[Preference]:

@@ -16,7 +16,10 @@
     <run>/report.html, plots/         drawn from the files above by `mctsep report`
 
 A stage is done when its last file exists (adapters and JSON files are written atomically), so
-a killed run resumes at the first missing one.
+a killed run resumes at the first missing one. A training stage trains into
+``iter_<i>/.adapter.pending`` (complete, already renamed into place), writes its logs and metrics,
+and renames it to ``adapter/`` last. ``settings.json`` and ``.lock`` are the folder's
+(``core.folder``).
 """
 
 from __future__ import annotations

@@ -37,6 +37,10 @@ def same_task(task: Task, data_path: str | Path | None) -> Task:
     return task
 
 
+def no_version(data_path: str | Path | None) -> str:
+    return ""
+
+
 @dataclass(frozen=True)
 class EnvSpec:
     """One registered environment.
@@ -46,7 +50,8 @@ class EnvSpec:
     outputs; ``resolve(task, data_path)`` finds a task written elsewhere on this machine;
     ``published`` holds rows of other methods' results for comparison tables (dicts with
     method, model, split, attempts, success, steps: one value per column, "All" first);
-    ``splits`` names the default train and evaluation splits.
+    ``splits`` names the default train and evaluation splits; ``version(data_path)`` names
+    the data set's version, the same on every machine holding it (output folders record it).
     """
 
     name: str
@@ -59,6 +64,7 @@ class EnvSpec:
     resolve: Callable[[Task, str | Path | None], Task] = same_task
     published: tuple[dict[str, Any], ...] = field(default=())
     published_split: str = ""
+    version: Callable[[str | Path | None], str] = no_version
 
 
 _REGISTRY: dict[str, EnvSpec] = {}

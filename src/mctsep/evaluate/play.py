@@ -9,13 +9,14 @@ The tables (``evaluate.tables``) have the environment's task types as columns.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
+from mctsep.core.files import DataError, read_json
 from mctsep.core.state import State
 from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import slug_of
@@ -59,6 +60,14 @@ def play(
     return episode
 
 
+def _played(path: Path) -> Episode:
+    fix = "delete it to play the task again"
+    try:
+        return Episode(**read_json(path, dict, fix))
+    except TypeError as exc:
+        raise DataError(f"{path} is not an episode mctsep wrote ({exc}): {fix}") from exc
+
+
 def evaluate(
     tasks: list[Task],
     env: Env,
@@ -76,17 +85,18 @@ def evaluate(
         path = out / "episodes" / f"{slug_of(task)}.json"
         resumed = path.exists()
         if resumed:
-            episode = Episode(**json.loads(path.read_text()))
+            episode = _played(path)
         else:
             episode = play(env, policy, task, max_steps, decode=decode)
             write_json(path, asdict(episode))
+            failpoints.reached("eval.episode")
         episodes.append(episode)
         if on_episode:
             on_episode(episode, resumed)
     report = summarise(episodes, meta or {}, columns)
-    write_json(out / "eval.json", report, indent=1)
     with atomic_open(out / "eval.md") as fh:
         fh.write(markdown_table(report))
+    write_json(out / "eval.json", report, indent=1)  # last: the marker of a finished evaluation
     return report
 
 

@@ -29,6 +29,16 @@ def backend_class(name: str) -> type:
     return getattr(importlib.import_module(module), cls)
 
 
+def policy_identity(cfg: PolicyConfig) -> dict[str, str | None]:
+    """Digests of the weights ``cfg`` names (model, adapter, ...), the same on every machine.
+
+    A backend without an ``identity`` classmethod is identified by its config alone.
+    """
+    cls = backend_class(cfg.backend)
+    identity = getattr(cls, "identity", None)
+    return identity(cfg) if identity is not None else {}
+
+
 def make_policy(cfg: PolicyConfig) -> Policy:
     """The acting policy of ``cfg`` (model, adapter, device, dtype, prompts) on its backend."""
     return backend_class(cfg.backend).from_config(cfg)

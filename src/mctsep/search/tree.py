@@ -7,12 +7,12 @@ environment snapshot of a node lives beside the tree (``Tree.snapshots``), never
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mctsep.core.atomic import write_json
+from mctsep.core.files import DataError, read_json
 from mctsep.core.state import State
 from mctsep.envs.base import Snapshot, Task
 
@@ -129,7 +129,14 @@ class Tree:
 
     @classmethod
     def load(cls, path: Path) -> Tree:
-        return cls.from_json(json.loads(path.read_text()))
+        """A saved tree; a damaged file (a truncated copy, an edit) is a one-line DataError."""
+        fix = "delete it and search the task again (its search resumes), or restore a copy"
+        data = read_json(path, dict, fix)
+        try:
+            return cls.from_json(data)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise DataError(f"{path} is not a search tree mctsep wrote ({type(exc).__name__}: "
+                            f"{exc}): {fix}") from exc
 
 
 def _node_json(node: Node) -> dict[str, Any]:

@@ -19,13 +19,13 @@ including the row's action) and numbers for inspection, so any tool can replay i
 
 from __future__ import annotations
 
-import gzip
 import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from mctsep.config import PolicyConfig
+from mctsep.core import files
 from mctsep.core.atomic import atomic_open
 from mctsep.core.state import State
 from mctsep.policy.prompts import messages
@@ -117,6 +117,6 @@ def write_jsonl(path: Path, rows: Iterable[dict[str, Any]]) -> int:
 
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """Rows of a JSON-lines file; ``.gz`` files too (archived results are kept compressed)."""
-    with gzip.open(path, "rt") if path.suffix == ".gz" else path.open() as fh:
-        return [json.loads(line) for line in fh if line.strip()]
+    """Rows of a JSON-lines file; ``.gz`` files too (archived results are kept compressed).
+    A damaged line is a ``DataError`` naming the file and line."""
+    return files.read_jsonl(Path(path))

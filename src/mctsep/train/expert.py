@@ -4,23 +4,45 @@ and the admissible actions the policy will be offered (paper, "Imitation Learnin
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 from mctsep.core.state import State
 from mctsep.envs.base import Env, Task
 from mctsep.search.extract import Trajectory
 
 
+@dataclass
+class ExpertData:
+    """The winning walkthroughs, and how many plans did not win (and their longest length)."""
+
+    trajectories: list[Trajectory] = field(default_factory=list)
+    not_won: int = 0
+    longest_plan: int = 0
+
+
+def expert_data(
+    env: Env, tasks: Iterable[Task], exclude: Iterable[str] = ("help",)
+) -> ExpertData:
+    """Replay each task's expert plan; plans that do not win (an episode cap shorter than the
+    plan, a broken plan) are counted, not kept."""
+    data = ExpertData()
+    for task in tasks:
+        env.reset(task)
+        plan = env.expert() or []
+        data.longest_plan = max(data.longest_plan, len(plan))
+        found = replayed_trajectory(env, task, plan, exclude, "expert")
+        if found is None:
+            data.not_won += 1
+        else:
+            data.trajectories.append(found)
+    return data
+
+
 def expert_trajectories(
     env: Env, tasks: Iterable[Task], exclude: Iterable[str] = ("help",)
 ) -> list[Trajectory]:
     """Replay each task's expert plan; tasks whose plan does not win are skipped."""
-    out = []
-    for task in tasks:
-        env.reset(task)
-        found = replayed_trajectory(env, task, env.expert() or [], exclude, "expert")
-        if found is not None:
-            out.append(found)
-    return out
+    return expert_data(env, tasks, exclude).trajectories
 
 
 def replayed_trajectory(

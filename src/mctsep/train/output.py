@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from mctsep.core import failpoints
 from mctsep.core.atomic import write_json
 from mctsep.core.errors import TrainError
 from mctsep.train.rows import RowStats
@@ -48,6 +49,7 @@ def staged_dir(out: Path) -> Iterator[Path]:
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
         yield stage
+        failpoints.reached("adapter.staged")  # complete, not yet renamed
         old = None
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")

@@ -76,6 +76,20 @@ def resolve(task: Task, data_path: str | Path | None) -> Task:
     return task
 
 
+def data_version(data_path: str | Path | None) -> str:
+    """The archives an unpack came from (name and size), or 'unpacked by hand'."""
+    import json
+
+    from mctsep.envs.alfworld.unpack import MARKER
+
+    marker = data_root(data_path) / MARKER
+    try:
+        archives = json.loads(marker.read_text())
+    except (OSError, ValueError):
+        return "unpacked by hand"
+    return ", ".join(f"{name} ({info['size']} B)" for name, info in sorted(archives.items()))
+
+
 def _generated_tasks(data_path: str | Path | None):
     from mctsep.envs.alfworld.generated import GeneratedTasks
 
@@ -85,5 +99,7 @@ def _generated_tasks(data_path: str | Path | None):
 _SHARED = dict(make=lambda max_steps: AlfworldEnv(max_steps=max_steps),
                task_types=PAPER_TASK_TYPES, slug=slug, resolve=resolve,
                published=PAPER_ROWS, published_split=PAPER_SPLIT, train_split="train")
-register(EnvSpec(name="alfworld", tasks=AlfworldTasks, eval_split="valid_seen", **_SHARED))
-register(EnvSpec(name="generated", tasks=_generated_tasks, eval_split="test", **_SHARED))
+register(EnvSpec(name="alfworld", tasks=AlfworldTasks, eval_split="valid_seen",
+                 version=data_version, **_SHARED))
+register(EnvSpec(name="generated", tasks=_generated_tasks, eval_split="test",
+                 version=lambda _path: "generated games v1", **_SHARED))

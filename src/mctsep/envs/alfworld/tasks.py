@@ -72,8 +72,11 @@ def read_game_file(path: Path) -> dict[str, Any]:
         raise EnvError(
             f"corrupt game file {path}: not valid JSON ({exc}); re-unpack the ALFWorld archive"
         ) from None
+    if not isinstance(data, dict):
+        raise EnvError(f"corrupt game file {path}: it holds a JSON {type(data).__name__}, not "
+                       "a game; re-unpack the ALFWorld archive")
     missing = [k for k in ("pddl_domain", "grammar", "pddl_problem") if k not in data]
-    if not isinstance(data, dict) or missing:
+    if missing:
         raise EnvError(
             f"corrupt game file {path}: missing {', '.join(missing) or 'content'}; "
             "re-unpack the ALFWorld archive"

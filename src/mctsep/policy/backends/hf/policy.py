@@ -89,6 +89,17 @@ class HFPolicy:
         self._no_ids = self._first_token_ids(NO_WORDS)
 
     @classmethod
+    def identity(cls, config: PolicyConfig) -> dict[str, str | None]:
+        """What identifies the weights of ``config`` wherever they lie (output fingerprints)."""
+        from mctsep.policy.backends.hf.loading import adapter_identity, model_identity
+
+        return {
+            "model": model_identity(config.model),
+            "adapter": adapter_identity(config.adapter) if config.adapter else None,
+            "critic_model": model_identity(config.critic_model) if config.critic_model else None,
+        }
+
+    @classmethod
     def from_config(cls, config: PolicyConfig) -> HFPolicy:
         """Load ``config.model`` (None: the default SmolLM2) and, if set, the critic model."""
         from mctsep.policy.backends.hf.loading import load_model
