@@ -163,7 +163,8 @@ def test_run_searches_on_workers_with_the_stage_adapter(base_model: Path, tmp_pa
     cfg = RunConfig(
         env=EnvConfig(name="generated", max_steps=SEARCH.max_moves),
         policy=PolicyConfig(model=str(base_model)), search=SEARCH,
-        train=tiny_config(max_steps=2), loop=LoopConfig(expert_tasks=4, search_tasks=2),
+        train=tiny_config(max_steps=2),
+        loop=LoopConfig(expert_tasks=4, search_tasks=2, eval_split="test"),
     )
     one, many = tmp_path / "one", tmp_path / "many"
     Pipeline(cfg, one).expert_sft()

@@ -56,6 +56,25 @@ def test_only_the_top_two_levels_start_open() -> None:
         assert opened == (depth < 2)
 
 
+def test_a_crafted_tree_file_neither_runs_script_nor_crashes_the_page() -> None:
+    """Tree files are user input: every value is escaped, ill-typed numbers are ignored."""
+    data = search_tree(MISLEADING).to_json()
+    script = "<script>alert(1)</script>"
+    for node in data["nodes"]:
+        node["visits"] = script
+    data["nodes"][1]["depth"] = "deep"
+    data["nodes"][1]["children"] = ["x", 10**9, *data["nodes"][1]["children"]]
+    data["nodes"][2]["rollouts"] = "not a list"
+    data["moves"] = [*data["moves"], "y"]
+    data["stats"] = {"seconds": script}
+    data["task"] = {**data["task"], "task_type": script}
+    html = render_tree_page(data, script)
+    assert "<script>alert" not in html and "&lt;script&gt;" in html
+    facts = tree_facts(data)
+    assert facts["seconds"] is None and facts["type"] == script  # escaped where it is shown
+    assert facts["max_depth"] == max(n["depth"] for n in data["nodes"][2:])
+
+
 def big_tree(n: int = 3000, candidates: int = 40) -> Tree:
     """A bushy tree of ``n`` nodes, every state with ``candidates`` admissible actions."""
     cands = [f"take object {k} from receptacle {k % 7}" for k in range(candidates)]

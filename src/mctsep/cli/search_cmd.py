@@ -146,7 +146,7 @@ def verify(
         raise ConfigError(f"{path} not found: pass a folder written by `mctsep search`")
     rows = read_jsonl(path, "pass the trajectories.jsonl `mctsep search` wrote")
     for number, row in enumerate(rows, start=1):
-        if not isinstance(row.get("task"), str) or not isinstance(row.get("actions"), list):
+        if not isinstance(row.get("task"), dict) or not isinstance(row.get("actions"), list):
             raise DataError(f"{path}: row {number} has no task and actions list: pass the "
                             "trajectories.jsonl `mctsep search` wrote")
     engines: dict[str, Env] = {}
@@ -155,7 +155,10 @@ def verify(
     with task_progress(console) as bar:
         job = bar.add_task("replaying B", total=len(rows))
         for row in rows:
-            task = resolve_task(row["task"])
+            try:
+                task = resolve_task(row["task"])
+            except TypeError as exc:
+                raise DataError(f"{path}: a row's task is not a task mctsep wrote ({exc})") from exc
             if task.env not in engines:  # no step cap: a trajectory is replayed whole
                 engines[task.env] = engine_of(task).make(10_000)
             env = engines[task.env]

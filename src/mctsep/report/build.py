@@ -64,18 +64,19 @@ def write_tree_pages(run: Run) -> list[dict[str, Any]]:
     rows = []
     for it in run.iterations:
         for path in it.trees:
+            name = tree_page_name(it, path)
             try:
-                data = json.loads(path.read_text())
+                data = json.loads(path.read_text(encoding="utf-8"))
+                if not isinstance(data, dict):
+                    raise ValueError(f"a JSON {type(data).__name__}, not a tree")
                 facts = tree_facts(data)
+                page_html = render_tree_page(data, f"{it.name} / {path.stem}")
             except (OSError, ValueError, TypeError, AttributeError, KeyError) as exc:
                 run.problems.append(f"could not read {path.relative_to(run.root)}: {exc}")
                 continue
-            name = tree_page_name(it, path)
-            write_page(run.root / "trees" / name,
-                       render_tree_page(data, f"{it.name} / {path.stem}"))
-            task = data.get("task", {})
-            rows.append({"iteration": it.name, "task": path.stem,
-                         "type": task.get("task_type", "?"), "href": f"trees/{name}", **facts})
+            write_page(run.root / "trees" / name, page_html)
+            rows.append({"iteration": it.name, "task": path.stem, "href": f"trees/{name}",
+                         **facts})
     return rows
 
 

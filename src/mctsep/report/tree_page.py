@@ -21,18 +21,52 @@ OPEN_DEPTH = 2  # nodes shallower than this start open
 OBS_CHARS = 1500  # longer observations are cut (ALFWorld's first observation is the longest)
 
 
+def _int(value: Any, default: int | None = 0) -> int | None:
+    """An integer field of a tree file, or ``default`` where it holds anything else."""
+    return value if isinstance(value, int) and not isinstance(value, bool) else default
+
+
+def _nodes(data: dict[str, Any]) -> list[dict[str, Any]]:
+    """The nodes with their integer fields checked: a tree file is user input (a crafted or
+    damaged one must neither crash the report half-way nor run script in the page)."""
+    raw = data.get("nodes")
+    out = []
+    for node in raw if isinstance(raw, list) else []:
+        node = dict(node) if isinstance(node, dict) else {}
+        node["depth"] = _int(node.get("depth"))
+        node["visits"] = _int(node.get("visits"))
+        node["parent"] = _int(node.get("parent"), None)
+        kids = node.get("children")
+        node["children"] = [c for c in kids if _int(c, None) is not None] \
+            if isinstance(kids, list) else []
+        for key in ("rollouts", "candidates"):
+            items = node.get(key)
+            node[key] = items if isinstance(items, list) else []
+        node["rollouts"] = [r for r in node["rollouts"] if isinstance(r, dict)]
+        out.append(node)
+    return out
+
+
+def _moves(data: dict[str, Any], nodes: list[dict[str, Any]]) -> list[int]:
+    raw = data.get("moves", [0])
+    return [m for m in raw if _int(m, None) is not None and 0 <= m < len(nodes)] \
+        if isinstance(raw, list) else []
+
+
 def tree_facts(data: dict[str, Any]) -> dict[str, Any]:
     """The numbers the report's tree index shows for one tree."""
-    nodes = data.get("nodes", [])
-    moves = [m for m in data.get("moves", [0]) if 0 <= m < len(nodes)]
-    stats = data.get("stats", {})
+    nodes = _nodes(data)
+    moves = _moves(data, nodes)
+    stats = data.get("stats") if isinstance(data.get("stats"), dict) else {}
+    task = data.get("task") if isinstance(data.get("task"), dict) else {}
     return {
+        "type": str(task.get("task_type", "?")),
         "nodes": len(nodes),
         "moves": max(0, len(moves) - 1),
         "won": bool(stats.get("won")) or any(nodes[m].get("won") for m in moves),
         "won_nodes": sum(1 for n in nodes if n.get("won")),
         "max_depth": max((n.get("depth", 0) for n in nodes), default=0),
-        "seconds": stats.get("seconds"),
+        "seconds": seconds if isinstance(seconds := stats.get("seconds"), int | float) else None,
         "env_steps": stats.get("env_steps"),
         "policy_calls": stats.get("policy_calls"),
     }
@@ -43,9 +77,9 @@ def render_tree_page(
 ) -> str:
     """The page for one tree. ``back`` links to the report; ``all_candidates`` prints the
     admissible actions of every node, not just of the move roots (heavier pages)."""
-    nodes: list[dict[str, Any]] = data.get("nodes", [])
-    moves = [m for m in data.get("moves", [0]) if 0 <= m < len(nodes)]
-    task = data.get("task", {})
+    nodes = _nodes(data)
+    moves = _moves(data, nodes)
+    task = data.get("task") if isinstance(data.get("task"), dict) else {}
     facts = tree_facts(data)
     won_below = _wins_below(nodes)
     parts = [
@@ -127,7 +161,7 @@ def _episode(nodes: list[dict[str, Any]], moves: list[int]) -> str:
                 else " <span class=\"tag lost\">lost</span>" if n.get("terminal") else "")
         items.append(
             f"<li><a href=\"#n{m}\"><span class=\"act\">{esc(n.get('action'))}</span></a>"
-            f"<span class=\"m\">N {n.get('visits', 0)} &middot; Q {_f(n.get('q'))}</span>{flag}"
+            f"<span class=\"m\">N {esc(n['visits'])} &middot; Q {_f(n.get('q'))}</span>{flag}"
             f"<br><span class=\"obs\">{esc(_cut(n.get('observation') or '', 300))}</span></li>"
         )
     items.append("</ol>")
@@ -157,7 +191,7 @@ def _subtree(
 def _open_node(
     i: int, node: dict[str, Any], on_path: bool, win_below: bool, all_candidates: bool
 ) -> str:
-    depth = int(node.get("depth", 0))
+    depth = node["depth"]
     visited = node.get("observation") is not None
     won, terminal = bool(node.get("won")), bool(node.get("terminal"))
     # One list of (holds, css class, tag) drives both the node's classes and its tags.
@@ -165,7 +199,7 @@ def _open_node(
              (terminal and not won, "lost", "lost"), (not visited, "unvisited", "unvisited")]
     classes = ["node", *(["root"] if i == 0 else []), *(c for f, c, _ in flags if f)]
     label = "(start)" if node.get("action") is None else node["action"]
-    metrics = [f"N {node.get('visits', 0)}", f"Q {_f(node.get('q'))}",
+    metrics = [f"N {node['visits']}", f"Q {_f(node.get('q'))}",
                f"P {_f(node.get('prior'))}"]
     if node.get("critic") is not None:
         metrics.append(f"critic {_f(node.get('critic'))}")

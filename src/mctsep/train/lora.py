@@ -40,7 +40,7 @@ def device_and_dtype(config: TrainConfig) -> tuple[torch.device, torch.dtype]:
 def load_tokenizer(path: Path) -> PreTrainedTokenizerBase:
     try:
         tokenizer = AutoTokenizer.from_pretrained(path, local_files_only=True)
-    except (OSError, ValueError, KeyError) as exc:
+    except loading.MODEL_FOLDER_ERRORS as exc:
         reason = loading._first_line(exc)
         raise TrainError(f"cannot load the tokenizer of {path}: {reason}") from exc
     if not getattr(tokenizer, "chat_template", None):
@@ -53,7 +53,7 @@ def load_tokenizer(path: Path) -> PreTrainedTokenizerBase:
 def load_base(path: Path, dtype: torch.dtype) -> PreTrainedModel:
     try:
         return AutoModelForCausalLM.from_pretrained(path, dtype=dtype, local_files_only=True)
-    except (OSError, ValueError, KeyError) as exc:
+    except loading.MODEL_FOLDER_ERRORS as exc:
         raise TrainError(
             f"cannot load {path} as a causal language model: {loading._first_line(exc)}"
         ) from exc
