@@ -46,12 +46,12 @@ def save_config(cfg: RunConfig, layout: RunLayout) -> None:
 
 def load_config(root: Path) -> RunConfig:
     """A run folder's config.yaml (older folders' renamed keys are read as the new ones)."""
-    from mctsep.config import load_yaml
+    from mctsep.config.loading import read_yaml, validate, with_introduced
 
     path = RunLayout(root).config
     if not path.exists():
         raise ConfigError(f"{path} not found: --resume needs a folder made by `mctsep run`")
-    return load_yaml(path, RunConfig)
+    return validate(RunConfig, with_introduced(read_yaml(path)), str(path))
 
 
 class Pipeline:

@@ -12,6 +12,10 @@ from __future__ import annotations
 from typing import Any
 
 from mctsep.config import PolicyConfig, RunConfig
+from mctsep.config.loading import INTRODUCED
+
+# What a recorded folder that lacks a key meant by it (core.folder.claim's ``implied``).
+IMPLIED = INTRODUCED
 
 # Fields that never change what a policy answers (paths are replaced by content digests).
 _POLICY_LEFT_OUT = {"model", "adapter", "critic_model", "device"}

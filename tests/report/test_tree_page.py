@@ -48,6 +48,10 @@ def test_node_details_show_the_search_statistics() -> None:
     if node.critic is not None:
         assert f"critic {node.critic:.2f}" in html
     assert tree.nodes[ROOT].observation in html
+    asked = sum(n.critic is not None for n in tree.nodes)
+    facts = tree_facts(tree.to_json())
+    assert facts["critic_accepted"] + facts["critic_rejected"] == asked
+    assert f"accepted {facts['critic_accepted']}, rejected {facts['critic_rejected']}" in html
 
 
 def test_only_the_top_two_levels_start_open() -> None:

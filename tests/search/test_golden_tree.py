@@ -4,6 +4,9 @@ Why: reorganising the package (moving modules, renaming) must not change a singl
 the search. The golden file was written by the code before the reorganisation; this test is the
 guard that every later change keeps the search's output byte for byte (timings aside).
 Regenerate deliberately with ``MCTSEP_WRITE_GOLDEN=1 pytest tests/search/test_golden_tree.py``.
+Regenerated once on 2026-12-17 (issue #16) when nodes gained per-horizon estimates, rollouts
+their horizon, stats the critic's verdicts, and P its "comparable" rule: with those fields left
+out, the new tree and its paper-rule P were checked equal to the file before.
 """
 
 from __future__ import annotations
@@ -30,7 +33,10 @@ def golden_search() -> dict:
     data["task"].pop("env", None)  # the fake task's env name is not the search's output
     data["B"] = [list(t.actions) for t in success_trajectories(tree)]
     data["P"] = [[list(p.state.actions), p.chosen, p.rejected, p.q_chosen, p.q_rejected]
-                 for p in preference_pairs(tree, 0.0, 1)]
+                 for p in preference_pairs(tree, 0.0, 1, rule="paper")]
+    data["P_comparable"] = [
+        [list(p.state.actions), p.chosen, p.rejected, p.horizon, p.outcome_chosen,
+         p.outcome_rejected] for p in preference_pairs(tree, 0.0, 1, rule="comparable")]
     return json.loads(json.dumps(data))
 
 

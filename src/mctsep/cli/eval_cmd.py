@@ -50,7 +50,7 @@ def evaluate(
     into it is refused (pass another --out, or --force)."""
     from mctsep.core.folder import claim, ensure_writable
     from mctsep.envs import registry
-    from mctsep.provenance import eval_settings
+    from mctsep.provenance import IMPLIED, eval_settings
 
     if decode not in ("score", "generate"):
         raise ConfigError(f"--decode must be 'score' or 'generate', not '{decode}'")
@@ -64,7 +64,8 @@ def evaluate(
     if not tasks:
         raise ConfigError(f"no tasks selected from split '{split}' (--limit {limit})")
     ensure_writable(out)
-    with claim(out, "eval", eval_settings(cfg, split, decode), force=force):
+    with claim(out, "eval", eval_settings(cfg, split, decode), force=force,
+               implied=IMPLIED):
         _play(cfg, spec, tasks, split, decode, out)
 
 

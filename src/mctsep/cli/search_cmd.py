@@ -58,7 +58,7 @@ def search(
     from mctsep.collect import collect, make_searcher, read_failures
     from mctsep.core.folder import claim, ensure_writable
     from mctsep.envs import registry
-    from mctsep.provenance import search_settings
+    from mctsep.provenance import IMPLIED, search_settings
 
     if sample not in ("first", "stratified"):
         raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
@@ -83,7 +83,7 @@ def search(
             return make_policy(policy_cfg)
 
     settings = search_settings(cfg, engine_cfg.max_steps)
-    with claim(out, "search", settings, force=force):
+    with claim(out, "search", settings, force=force, implied=IMPLIED):
         searcher = make_searcher(engine_cfg, cfg.policy, cfg.search, cfg.parallel, build_policy)
         where = f" on {cfg.parallel.workers} workers" if cfg.parallel.distributed else ""
         with task_progress(console) as bar:

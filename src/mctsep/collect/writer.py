@@ -96,7 +96,8 @@ def read_failures(out: Path) -> list[TaskFailure]:
 
 
 def pairs_of(tree: Tree, search: SearchConfig) -> list[Preference]:
-    return preference_pairs(tree, search.pair_margin, search.pair_min_visits)
+    return preference_pairs(tree, search.pair_margin, search.pair_min_visits,
+                            search.pair_rule)
 
 
 def summarise(tree: Tree, search: SearchConfig, resumed: bool, attempts: int = 1) -> TaskYield:

@@ -24,6 +24,26 @@ RENAMED: dict[str, str] = {
     "search.max_steps": "search.max_moves",
 }
 
+# Keys added after runs were archived, with the value that reproduces what those runs did. A
+# run folder's config.yaml lists every key, so one that lacks a key was written before it
+# existed (``with_introduced``); an output folder's settings.json likewise (core.folder).
+INTRODUCED: dict[str, Any] = {
+    "search.pair_rule": "paper",
+}
+
+
+def with_introduced(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` (a full config as nested dicts) with each introduced key it lacks set to the
+    value it implied; sections it lacks are left to their defaults."""
+    for key, value in INTRODUCED.items():
+        *parents, leaf = key.split(".")
+        node = data
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict) and leaf not in node:
+            node[leaf] = value
+    return data
+
 
 def validation_message(exc: ValidationError, where: str) -> str:
     first = exc.errors()[0]

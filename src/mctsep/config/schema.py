@@ -118,8 +118,14 @@ class SearchConfig(Section):
         "tau: expand a state only if critic(s) > tau (ours)."))
     use_critic: bool = Field(True, description="Gate expansion by the self-critic.")
     gamma: float = Field(0.95, gt=0, le=1, description="Discount of the backup (ours).")
+    pair_rule: Literal["comparable", "paper"] = Field("comparable", description=(
+        "How P orders two siblings: 'comparable' (ours) by outcome class (won / partial / "
+        "nothing) under a horizon both were estimated under, discounting only as a tie-break; "
+        "'paper' by Q as the paper writes it (estimates under different horizons, and "
+        "discounting alone, order pairs). search/extract.py has why."))
     pair_margin: float = Field(0.0, ge=0, description=(
-        "P keeps (a_w, a_l) with Q(a_w) > Q(a_l) + margin (paper: 0)."))
+        "P keeps (a_w, a_l) with Q(a_w) > Q(a_l) + margin (paper: 0); under 'comparable' the "
+        "margin applies to the mean outcome."))
     pair_min_visits: int = Field(1, ge=1, description=(
         "... and both children visited at least this often (paper: any visited child; ours). "
         "docs/algorithm.md has what the planner audit measured for it."))

@@ -77,8 +77,14 @@ def read_settings(folder: Path) -> dict[str, Any] | None:
                           "--out, or --force to start the folder over") from exc
 
 
-def difference(recorded: Mapping[str, Any], now: Mapping[str, Any]) -> list[str]:
-    """Each setting that differs, as 'key=recorded (now: value)', in key order."""
+def difference(
+    recorded: Mapping[str, Any], now: Mapping[str, Any], implied: Mapping[str, Any] | None = None
+) -> list[str]:
+    """Each setting that differs, as 'key=recorded (now: value)', in key order. A key the
+    recorded settings lack takes its ``implied`` value (keys added since, with the value that
+    reproduces what the folder's writer did: ``config.loading.INTRODUCED``)."""
+    implied = implied or {}
+    recorded = {**{k: v for k, v in implied.items() if k in now}, **recorded}
     keys = sorted(set(recorded) | set(now))
     missing = "(unset)"
     return [
@@ -135,12 +141,14 @@ def claim(
     settings: Mapping[str, Any],
     force: bool = False,
     option: str = "--out",
+    implied: Mapping[str, Any] | None = None,
 ) -> Iterator[Path]:
     """Hold ``folder`` for writing with ``settings``; refuse other settings or a second writer.
 
     A folder that holds files but no settings.json (written before mctsep recorded settings) is
     adopted: its settings are recorded now. ``force`` empties the folder first. Temporaries a
-    killed writer left are removed.
+    killed writer left are removed. ``implied``: the value of each key a recorded folder lacks
+    (``difference``).
     """
     folder = ensure_writable(folder, option)
     settings = flatten(settings)
@@ -161,7 +169,7 @@ def claim(
                 raise FolderError(f"{option} {folder} holds the output of `mctsep "
                                   f"{recorded['kind']}`, not of `mctsep {kind}`: pass another "
                                   "--out")
-            changed = difference(recorded["settings"], settings)
+            changed = difference(recorded["settings"], settings, implied)
             if changed:
                 more = f" and {len(changed) - 1} more" if len(changed) > 1 else ""
                 raise FolderError(f"{option} {folder} was made with {changed[0]}{more}: pass "

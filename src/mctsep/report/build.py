@@ -247,10 +247,18 @@ def _trees(rows: list[dict[str, Any]]) -> str:
     body = [[
         esc(r["iteration"]), f"<a href=\"{esc(r['href'])}\">{esc(r['task'])}</a>",
         esc(r["type"]), yn(r["won"]), str(r["moves"]), str(r["nodes"]), str(r["max_depth"]),
-        str(r["won_nodes"]), "-" if r["seconds"] is None else f"{r['seconds']:.1f}",
+        str(r["won_nodes"]), _critic(r), "-" if r["seconds"] is None else f"{r['seconds']:.1f}",
     ] for r in rows]
     return _section("trees", table(["iteration", "task", "type", "won", "moves", "nodes",
-                                    "depth", "won nodes", "seconds"], body, raw=True))
+                                    "depth", "won nodes", "critic accepted / asked", "seconds"],
+                                   body, raw=True))
+
+
+def _critic(row: dict[str, Any]) -> str:
+    accepted, rejected = row.get("critic_accepted"), row.get("critic_rejected")
+    if accepted is None or rejected is None:
+        return "-"
+    return f"{accepted} / {accepted + rejected}"
 
 
 def _config(run: Run) -> str:

@@ -69,6 +69,9 @@ def tree_facts(data: dict[str, Any]) -> dict[str, Any]:
         "seconds": seconds if isinstance(seconds := stats.get("seconds"), int | float) else None,
         "env_steps": stats.get("env_steps"),
         "policy_calls": stats.get("policy_calls"),
+        # the self-critic's gate: how often it let a node expand (None: trees before 2026-12-17)
+        "critic_accepted": _int(stats.get("critic_accepted"), None),
+        "critic_rejected": _int(stats.get("critic_rejected"), None),
     }
 
 
@@ -94,6 +97,8 @@ def render_tree_page(
             + f" after {facts['moves']} moves", raw=True),
         _kv("tree", f"{facts['nodes']} nodes, depth {facts['max_depth']}, "
                     f"{facts['won_nodes']} won nodes"),
+        _kv("critic", "-" if facts["critic_accepted"] is None else
+            f"accepted {facts['critic_accepted']}, rejected {facts['critic_rejected']}"),
         _kv("cost", ", ".join(f"{k.replace('_', ' ')} {_num(facts[k])}"
                               for k in ("seconds", "env_steps", "policy_calls")
                               if facts[k] is not None) or "-"),

@@ -2,8 +2,18 @@
 
 B (success trajectories): every distinct action path from the episode's first state that ends
 in a won state, whether the win sits in the tree or at the end of a greedy simulation.
-P (preference pairs): at every node with two or more visited children, each ordered pair
-(a_w, a_l) of children with Q(a_w) > Q(a_l) + margin.
+P (preference pairs): at every node with two or more visited children, ordered pairs
+(a_w, a_l) of children. Two rules (``search.pair_rule``):
+
+- ``paper``: Q(a_w) > Q(a_l) + margin, the paper's rule as written. Q mixes estimates made
+  under different horizons (a child moved into keeps collecting backups under deeper horizons
+  while its siblings freeze) and discounting alone (0.5 gamma^3 vs 0.5 gamma^4) orders pairs.
+- ``comparable`` (default): the two children are compared only under a horizon both were
+  estimated under (``tree.Estimate``; the common horizon with the most visits of the rarer
+  child), by mean outcome class first (r_o: won 1, partial 0.5, nothing 0) and, when the
+  outcomes are equal and not nothing, by the discounted return (the same outcome sooner).
+  Children with no common horizon give no pair. Trees saved before estimates were recorded
+  have none, so they give no pairs under this rule: mine them with ``paper``.
 
 The output is plain data (no prompts): ``train.datasets`` renders it with the policy's prompt
 renderer, so search never depends on a model or a chat template.
@@ -15,7 +25,7 @@ from dataclasses import dataclass
 
 from mctsep.core.state import State
 from mctsep.envs.base import Task
-from mctsep.search.tree import Tree
+from mctsep.search.tree import Estimate, Node, Tree
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +52,9 @@ class Preference:
     n_chosen: int
     n_rejected: int
     node: int
+    horizon: int | None = None  # the common horizon compared (pair_rule "comparable")
+    outcome_chosen: float | None = None  # mean r_o under it
+    outcome_rejected: float | None = None
 
 
 def _tree_steps(tree: Tree, index: int) -> tuple[State, list[tuple[str, ...]]]:
@@ -75,7 +88,38 @@ def success_trajectories(tree: Tree) -> list[Trajectory]:
     return out
 
 
-def preference_pairs(tree: Tree, margin: float = 0.0, min_visits: int = 1) -> list[Preference]:
+PAIR_RULES = ("comparable", "paper")
+_SAME = 1e-9  # outcome means closer than this are one outcome class
+
+
+def common_estimates(win: Node, lose: Node) -> tuple[Estimate, Estimate] | None:
+    """The two nodes' estimates under the common horizon with the most visits of the rarer."""
+    theirs = {e.horizon: e for e in lose.estimates if e.visits}
+    shared = [(e, theirs[e.horizon]) for e in win.estimates if e.visits and e.horizon in theirs]
+    if not shared:
+        return None
+    return max(shared, key=lambda pair: (min(pair[0].visits, pair[1].visits), pair[0].horizon))
+
+
+def comparable_preference(win: Node, lose: Node, margin: float) -> tuple[Estimate, Estimate] | None:
+    """The estimates that make ``win`` preferred to ``lose`` under pair_rule "comparable"."""
+    found = common_estimates(win, lose)
+    if found is None:
+        return None
+    w, lo = found
+    if w.outcome > lo.outcome + margin:
+        return found
+    same = abs(w.outcome - lo.outcome) < _SAME
+    if same and w.outcome > 0 and w.value > lo.value + _SAME + margin * w.outcome:
+        return found  # the same outcome, reached sooner
+    return None
+
+
+def preference_pairs(
+    tree: Tree, margin: float = 0.0, min_visits: int = 1, rule: str = "comparable"
+) -> list[Preference]:
+    if rule not in PAIR_RULES:
+        raise ValueError(f"pair rule {rule!r}: choose one of {', '.join(PAIR_RULES)}")
     out: list[Preference] = []
     for index, node in enumerate(tree.nodes):
         visited = [c for c in node.children if tree.nodes[c].visits >= max(min_visits, 1)]
@@ -85,20 +129,30 @@ def preference_pairs(tree: Tree, margin: float = 0.0, min_visits: int = 1) -> li
         for w in visited:
             for lo in visited:
                 win, lose = tree.nodes[w], tree.nodes[lo]
-                if win.q > lose.q + margin:
-                    out.append(
-                        Preference(
-                            task=tree.task,
-                            state=state,
-                            candidates=tuple(node.candidates),
-                            chosen=win.action or "",
-                            rejected=lose.action or "",
-                            q_chosen=win.q,
-                            q_rejected=lose.q,
-                            n_chosen=win.visits,
-                            n_rejected=lose.visits,
-                            node=index,
-                        )
+                extra: dict[str, float | int] = {}
+                if rule == "paper":
+                    if not win.q > lose.q + margin:
+                        continue
+                else:
+                    found = comparable_preference(win, lose, margin)
+                    if found is None:
+                        continue
+                    extra = {"horizon": found[0].horizon, "outcome_chosen": found[0].outcome,
+                             "outcome_rejected": found[1].outcome}
+                out.append(
+                    Preference(
+                        task=tree.task,
+                        state=state,
+                        candidates=tuple(node.candidates),
+                        chosen=win.action or "",
+                        rejected=lose.action or "",
+                        q_chosen=win.q,
+                        q_rejected=lose.q,
+                        n_chosen=win.visits,
+                        n_rejected=lose.visits,
+                        node=index,
+                        **extra,
                     )
+                )
     return out
 

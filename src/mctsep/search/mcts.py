@@ -53,13 +53,24 @@ def best_move(tree: Tree, index: int) -> int | None:
                                         tree.nodes[c].prior))
 
 
-def backup(tree: Tree, path: list[int], value: float, gamma: float) -> None:
+def backup(
+    tree: Tree,
+    path: list[int],
+    value: float,
+    gamma: float,
+    outcome: float | None = None,
+    horizon: int | None = None,
+) -> None:
     """The paper's backup, leaf to root, for one simulation's return ``value`` at the leaf.
 
     At each node s on the path (deepest first), with G the return arriving at s:
     N(s) += 1; V(s) += G; Q(parent(s), a) += (G - Q) / N(s); then G <- gamma * G for the parent.
     So V(s_t) gains gamma * r(s_{t+1}) and Q(s_t, a_t) moves toward the child's simulated value,
     as in the paper's equations; Q(s, a) ends up as the mean return seen from the child.
+
+    With ``horizon`` (the absolute depth the simulation stopped at) each node also adds the
+    undiscounted ``outcome`` r_o and G to its estimate under that horizon, so that P can compare
+    siblings on estimates made alike (``search.extract``, pair_rule "comparable").
     """
     g = value
     for index in reversed(path):
@@ -67,6 +78,11 @@ def backup(tree: Tree, path: list[int], value: float, gamma: float) -> None:
         node.visits += 1
         node.value_sum += g
         node.q += (g - node.q) / node.visits
+        if horizon is not None:
+            estimate = node.estimate(horizon)
+            estimate.visits += 1
+            estimate.outcome_sum += value if outcome is None else outcome
+            estimate.return_sum += g
         g *= gamma
 
 
@@ -91,11 +107,13 @@ class MCTS:
         self._rng = random.Random(config.seed)
         self.env_steps = 0
         self.policy_calls = 0
+        self.critic_verdicts = {"accepted": 0, "rejected": 0}  # of the current search
 
     def search(self, task: Task) -> Tree:
         start = time.perf_counter()
         steps0, calls0 = self.env_steps, self.policy_calls
         self._rng = random.Random(f"{self.cfg.seed}:{task.id}")
+        self.critic_verdicts = {"accepted": 0, "rejected": 0}
         observation = self.env.reset(task)
         tree = Tree.new(task, observation, self._candidates())
         tree.snapshots[ROOT] = self.env.snapshot()
@@ -119,6 +137,9 @@ class MCTS:
             "policy_calls": self.policy_calls - calls0,
             "nodes": len(tree.nodes),
             "won": float(any(tree.nodes[m].won for m in tree.moves)),
+            # the self-critic's gate: an untrained critic can stop the tree from growing
+            "critic_accepted": self.critic_verdicts["accepted"],
+            "critic_rejected": self.critic_verdicts["rejected"],
         }
         tree.snapshots.clear()  # engine state is only valid for this run
         return tree
@@ -144,12 +165,13 @@ class MCTS:
             if fresh:
                 break  # a leaf reached for the first time: evaluate it
         leaf = tree.nodes[index]
+        # Every simulation under this move root stops at one absolute depth: its horizon.
+        horizon = max(leaf.depth, tree.nodes[move_root].depth + self.cfg.max_depth)
         if leaf.terminal:
-            value = leaf.progress
+            value = outcome = leaf.progress
         else:
-            budget = max(0, self.cfg.max_depth - (leaf.depth - tree.nodes[move_root].depth))
-            value = self._rollout(tree, index, budget)
-        backup(tree, path, value, self.cfg.gamma)
+            value, outcome = self._rollout(tree, index, horizon - leaf.depth)
+        backup(tree, path, value, self.cfg.gamma, outcome, horizon)
 
     def _worth_expanding(self, tree: Tree, index: int) -> bool:
         """The self-critic gate: expand s only if critic(s) > tau (asked once per node)."""
@@ -159,6 +181,8 @@ class MCTS:
         if node.critic is None:
             node.critic = float(self.policy.critic(tree.state(index)))
             self.policy_calls += 1
+            verdict = "accepted" if node.critic > self.cfg.critic_threshold else "rejected"
+            self.critic_verdicts[verdict] += 1
         return node.critic > self.cfg.critic_threshold
 
     def _expand(self, tree: Tree, index: int) -> None:
@@ -212,8 +236,8 @@ class MCTS:
             self.env.restore(tree.snapshots[index])
             self._at = index
 
-    def _rollout(self, tree: Tree, index: int, budget: int) -> float:
-        """Greedy simulation from ``index``; returns gamma^k * r_o of the state it ends in.
+    def _rollout(self, tree: Tree, index: int, budget: int) -> tuple[float, float]:
+        """Greedy simulation from ``index``: (gamma^k * r_o, r_o) of the state it ends in.
 
         The policy is greedy and the environment deterministic, so a second rollout from the
         same node with the same budget would repeat the first; it is reused, not re-run.
@@ -221,7 +245,7 @@ class MCTS:
         node = tree.nodes[index]
         for old in node.rollouts:
             if len(old.actions) == budget or (old.done and len(old.actions) <= budget):
-                return self.cfg.gamma ** len(old.actions) * old.reward
+                return self.cfg.gamma ** len(old.actions) * old.reward, old.reward
         self._goto(tree, index)
         state = tree.state(index)
         candidates = node.candidates
@@ -243,8 +267,8 @@ class MCTS:
             state = state.child(action, step.observation)
             candidates = self._candidates()
         self._at = None if actions else index
-        node.rollouts.append(Rollout(actions, observations, offered, reward, won, done))
-        return self.cfg.gamma ** len(actions) * reward
+        node.rollouts.append(Rollout(actions, observations, offered, reward, won, done, budget))
+        return self.cfg.gamma ** len(actions) * reward, reward
 
     def _candidates(self) -> list[str]:
         excluded = set(self.cfg.exclude_actions)

@@ -29,6 +29,31 @@ class Rollout:
     reward: float  # r_o of the final state
     won: bool
     done: bool  # ended in a terminal state (won, or the episode's step cap), not at the horizon
+    horizon: int | None = None  # the step budget it was given (None: trees before 2026-12-17)
+
+
+@dataclass(slots=True)
+class Estimate:
+    """What the simulations that reached a node under one horizon found.
+
+    ``horizon`` is the absolute depth at which those simulations stopped (the move root's depth
+    plus ``max_depth``): two siblings' estimates are comparable only under a common horizon, since
+    a deeper horizon can find a win a shallower one cannot. ``outcome_sum`` adds the undiscounted
+    outcome rewards r_o (1 won, 0.5 partial, 0 nothing), ``return_sum`` the discounted returns.
+    """
+
+    horizon: int
+    visits: int = 0
+    outcome_sum: float = 0.0
+    return_sum: float = 0.0
+
+    @property
+    def outcome(self) -> float:
+        return self.outcome_sum / self.visits if self.visits else 0.0
+
+    @property
+    def value(self) -> float:
+        return self.return_sum / self.visits if self.visits else 0.0
 
 
 @dataclass(slots=True)
@@ -49,10 +74,19 @@ class Node:
     won: bool = False
     progress: float = 0.0
     rollouts: list[Rollout] = field(default_factory=list)
+    estimates: list[Estimate] = field(default_factory=list)  # per horizon (search.extract)
 
     @property
     def visited(self) -> bool:
         return self.observation is not None
+
+    def estimate(self, horizon: int) -> Estimate:
+        """This node's estimate under ``horizon``, created empty the first time."""
+        for found in self.estimates:
+            if found.horizon == horizon:
+                return found
+        self.estimates.append(Estimate(horizon))
+        return self.estimates[-1]
 
 
 @dataclass
@@ -115,6 +149,7 @@ class Tree:
         for raw in data["nodes"]:
             raw = dict(raw)
             raw["rollouts"] = [Rollout(**r) for r in raw.get("rollouts", [])]
+            raw["estimates"] = [Estimate(**e) for e in raw.get("estimates", [])]
             nodes.append(Node(**raw))
         return cls(
             task=Task(**data["task"]),
@@ -140,7 +175,9 @@ class Tree:
 
 
 def _node_json(node: Node) -> dict[str, Any]:
-    out = {name: getattr(node, name) for name in Node.__slots__ if name != "rollouts"}
+    nested = ("rollouts", "estimates")
+    out = {name: getattr(node, name) for name in Node.__slots__ if name not in nested}
     out["rollouts"] = [asdict(r) for r in node.rollouts]
+    out["estimates"] = [asdict(e) for e in node.estimates]
     return out
 

@@ -101,6 +101,9 @@ def dpo_rows(pairs: Iterable[Preference], policy: PolicyConfig) -> list[dict[str
                 "q_rejected": p.q_rejected,
                 "n_chosen": p.n_chosen,
                 "n_rejected": p.n_rejected,
+                "horizon": p.horizon,
+                "outcome_chosen": p.outcome_chosen,
+                "outcome_rejected": p.outcome_rejected,
             }
         )
     return rows
