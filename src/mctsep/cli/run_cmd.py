@@ -20,7 +20,6 @@ from mctsep.config import (
     RunConfig,
     apply_overrides,
     demo_config,
-    load_yaml,
 )
 from mctsep.core.layout import RunLayout
 
@@ -152,7 +151,9 @@ def demo(
     iteration, as one table, plus the report."""
     env = env or ("alfworld" if os.environ.get("ALFWORLD_DATA") else "generated")
     layout = RunLayout(out)
-    cfg = load_yaml(layout.config, RunConfig) if layout.config.exists() else demo_config(env)
+    from mctsep.pipeline import load_config  # a folder's config, keys added since included
+
+    cfg = load_config(out) if layout.config.exists() else demo_config(env)
     console.print(f"demo: SmolLM2-135M on {cfg.env.name} tasks -> {out} "
                   f"(eval {cfg.loop.eval_limit} {cfg.loop.eval_split} tasks per stage)",
                   highlight=False)
