@@ -72,8 +72,15 @@ def test_comparison_table_states_split_model_and_attempts(tmp_path: Path) -> Non
     report = evaluate(TASKS, FakeEnv(), FakePolicy(GOOD), tmp_path,
                       meta={"model": "tiny", "split": "valid_seen"})
     table = comparison_table(report, "mctsep", PAPER_ROWS, PAPER_SPLIT)
-    assert "| mctsep | tiny | valid_seen (3 tasks) | 1 | success |" in table
+    # the split, task count, attempts and step cap that ran, from the report's metadata
+    assert "| mctsep | tiny | valid_seen (3 tasks) | 1 | 50 | success |" in table
+    assert "| 1 | 50 | steps (all) |" in table and "| 1 | 50 | steps (won) |" in table
     assert "Reflexion" in table and "several" in table and "valid_unseen (134" in table
+    assert "| not stated | success |" in table  # the paper states no step cap
+    capped = evaluate(TASKS, FakeEnv(), FakePolicy(GOOD), tmp_path / "capped", max_steps=7,
+                      meta={"model": "tiny", "split": "valid_seen"})
+    assert capped["meta"]["max_steps"] == 7 and capped["meta"]["attempts"] == 1
+    assert "| 1 | 7 | success |" in comparison_table(capped, "mctsep", PAPER_ROWS, PAPER_SPLIT)
 
 
 @pytest.mark.alfworld

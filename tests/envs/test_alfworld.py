@@ -170,3 +170,49 @@ def test_cli_corrupt_game_file(tmp_path) -> None:
     assert proc.returncode == 2
     assert "corrupt game file" in proc.stderr and "game.tw-pddl" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_first_state_read_from_pddl_is_the_engines(
+    alfworld_tasks: AlfworldTasks, alfworld_env: AlfworldEnv
+) -> None:
+    """start_progress reads :init without the engine; after a command that changes nothing,
+    the engine's own progress of each game of every type must be the same, 0."""
+    from mctsep.envs.alfworld import start_progress
+    from mctsep.envs.alfworld.engine import load_game
+    from mctsep.envs.alfworld.progress import initial_facts
+
+    for task in first_of_each_type(alfworld_tasks.tasks("valid_seen")):
+        problem = load_game(task)["pddl_problem"]
+        names = {f.name for f in initial_facts(problem)}
+        assert {"objecttype", "receptacletype", "inreceptacle"} <= names
+        alfworld_env.reset(task)
+        assert start_progress(problem) == 0.0
+        assert alfworld_env.step("look").progress == start_progress(problem)
+
+
+def test_a_pick_two_game_with_an_object_already_placed_fails_the_check(
+    alfworld_tasks: AlfworldTasks,
+) -> None:
+    import re
+
+    from mctsep.envs.alfworld import start_progress
+    from mctsep.envs.alfworld.engine import load_game
+
+    task = next(t for t in alfworld_tasks.tasks("valid_seen") if t.task_type == "Pick-2&Place")
+    problem = load_game(task)["pddl_problem"]
+    goal = parse_goal(problem)
+    init = problem[: problem.find("(:goal")].lower()
+    target = re.search(rf"\(objecttype ([\w.\-]+) {goal.object_type}\)", init).group(1)
+    place = re.search(rf"\(receptacletype ([\w.\-]+) {goal.receptacle_type}\)", init).group(1)
+    placed = problem.replace("(:init", f"(:init (inReceptacle {target} {place})", 1)
+    assert start_progress(problem) == 0.0 and start_progress(placed) == 0.5
+
+
+def test_cli_envs_check_finds_no_task_that_starts_rewarded(alfworld_data: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "mctsep", "envs", "check", "--split", "valid_seen"],
+        capture_output=True, text=True, env={**os.environ, "ALFWORLD_DATA": str(alfworld_data)},
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    row = next(line for line in result.stdout.splitlines() if line.startswith("| valid_seen"))
+    assert [c.strip() for c in row.strip("|").split("|")] == ["valid_seen", "140", "0"]

@@ -49,6 +49,22 @@ def test_prior_equals_naive_full_forward_per_candidate(policy):
     assert max(probs) - min(probs) > 0.01
 
 
+def test_sum_scoring_is_the_actions_log_probability(tiny_model, tiny_tokenizer):
+    """action_score="sum": pi(a|s) from the whole action's log-probability, not its mean."""
+    policy = HFPolicy(tiny_model, tiny_tokenizer, action_score="sum")
+    state = states()[1]
+    lengths = [len(policy.renderer.continuation_ids(c)) for c in CANDIDATES]
+    assert len(set(lengths)) > 1  # the two scores differ only where lengths do
+    mean = naive_scores(policy, state, CANDIDATES)
+    summed = [m * n for m, n in zip(mean, lengths, strict=True)]
+    assert policy.scores(state, CANDIDATES) == pytest.approx(summed, abs=1e-3)
+    assert policy.prior(state, CANDIDATES) == pytest.approx(softmax(summed), abs=1e-4)
+    pairs = policy.action_logprobs(state, CANDIDATES)
+    assert [n for _, n in pairs] == lengths
+    with pytest.raises(ValueError, match="action_score"):
+        HFPolicy(tiny_model, tiny_tokenizer, action_score="max")
+
+
 def test_packed_and_batched_layouts_agree_with_small_chunks(tiny_model, tiny_tokenizer):
     state = states()[2]
     packed = HFPolicy(tiny_model, tiny_tokenizer, scoring="packed", score_batch=4)

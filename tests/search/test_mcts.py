@@ -184,6 +184,16 @@ def test_prior_temperature_lets_a_confident_prior_branch() -> None:
     assert ("go a", "go b") in pairs
 
 
+def test_the_raw_prior_keeps_the_unexpanded_mass_out() -> None:
+    weights = {"go a": 1.0, "go b": 2.0, "look": 1.0}  # pi: 0.25, 0.5, 0.25
+    kept, _, _ = run(weights, exclude_actions=(), width=2, max_moves=1)
+    raw, _, _ = run(weights, exclude_actions=(), width=2, max_moves=1,
+                    renormalise_prior=False)
+    priors = [raw.nodes[c].prior for c in raw.nodes[ROOT].children]
+    assert priors == pytest.approx([0.5, 0.25])  # pi(a|s) itself at temperature 1
+    assert sum(kept.nodes[c].prior for c in kept.nodes[ROOT].children) == pytest.approx(1.0)
+
+
 def test_excluded_actions_never_appear() -> None:
     tree, _, _ = run(MISLEADING, exclude_actions=("look",))
     assert all(n.action != "look" for n in tree.nodes)

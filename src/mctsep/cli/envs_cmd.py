@@ -93,6 +93,45 @@ def expert(
         raise typer.Exit(1)
 
 
+@app.command("check")
+def check(
+    split: list[str] = typer.Option([], help="Splits to check (repeatable; default: all)."),
+    env: str = EnvOpt,
+    data: str | None = DataOpt,
+) -> None:
+    """Check that every task starts at progress 0: the partial reward r_o must be earned.
+
+    Reads each game's first state without playing it (ALFWorld: the PDDL problem's :init);
+    exits 1 when some task starts above 0."""
+    spec = registry.get(env)
+    if spec.start_progress is None:
+        raise EnvError(f"environment '{env}' cannot tell a task's first progress without "
+                       "playing it: nothing to check")
+    source = task_source(env, data)
+    splits = split or source.splits()
+    table = Table(title=f"progress at the first state, {env}")
+    for col in ("split", "tasks", "start above 0"):
+        table.add_column(col, justify="left" if col == "split" else "right")
+    above: list[str] = []
+    with task_progress(console) as bar:
+        for name in splits:
+            tasks = source.tasks(name)
+            job = bar.add_task(f"checking {name}", total=len(tasks))
+            found = 0
+            for task in tasks:
+                progress = spec.start_progress(task)
+                if progress > 0:
+                    found += 1
+                    above.append(f"{task.id}: {progress}")
+                bar.advance(job)
+            table.add_row(name, str(len(tasks)), str(found))
+    print_table(console, table)
+    for line in above:
+        console.print(f"[red]starts above 0[/] {line}", highlight=False)
+    if above:
+        raise typer.Exit(1)
+
+
 @app.command("play")
 def play(
     split: str = typer.Option("valid_seen", help="Split to take the task from."),

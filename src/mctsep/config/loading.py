@@ -29,6 +29,8 @@ RENAMED: dict[str, str] = {
 # existed (``with_introduced``); an output folder's settings.json likewise (core.folder).
 INTRODUCED: dict[str, Any] = {
     "search.pair_rule": "paper",
+    "search.renormalise_prior": True,
+    "policy.action_score": "mean",
 }
 
 

@@ -25,8 +25,8 @@ class EnvConfig(Section):
         "Registered environment (mctsep.envs.registry): alfworld, generated, or one a plugin "
         "registers."))
     max_steps: int = Field(50, ge=1, description=(
-        "Step cap of an episode: evaluation, expert replay and the run's searches (ALFWorld "
-        "evaluations cap at 50)."))
+        "Step cap of an episode: evaluation, expert replay and the run's searches (ours: 50, "
+        "the cap of ALFWorld's own evaluation scripts; the paper states none)."))
     data_path: Path | None = Field(None, description=(
         "The environment's data folder (ALFWorld: the folder holding json_2.1.1/); None: "
         "$ALFWORLD_DATA."))
@@ -73,6 +73,11 @@ class PolicyConfig(Section):
         "List the admissible actions in each turn, as the paper's prompt does."))
     max_new_tokens: int = Field(32, ge=1, description=(
         "Free-form generation (WebShop search queries) stops here at the latest."))
+    action_score: Literal["mean", "sum"] = Field("mean", description=(
+        "pi(a|s) is the softmax over candidates of this score of each action's tokens: 'mean' "
+        "(length-normalised log-probability; ours, the default until benchmarks/"
+        "prior_scoring.py decides) or 'sum' (the model's conditional log-probability of the "
+        "action, what SFT and DPO optimise)."))
     critic_model: str | None = Field(None, description=(
         "A separate critic model folder; None: the policy answers the critic question."))
     critic_question: str = Field(
@@ -112,6 +117,10 @@ class SearchConfig(Section):
         "Children's priors are pi(a|s)^(1/T), renormalised over the expanded children; 1 is the "
         "paper's PUCT (ours). While every simulation fails (Q = 0) only the prior ratio decides "
         "which child is tried, so confident fine-tuned priors never branch; T > 1 flattens them."))
+    renormalise_prior: bool = Field(True, description=(
+        "PUCT's prior of an expanded child: pi(a|s)^(1/T) renormalised over the kept children "
+        "(true, ours) or over all admissible actions (false: with T = 1, the model's pi(a|s) "
+        "itself; the mass of actions not expanded stays out of exploration)."))
     puct_form: Literal["paper", "alphazero"] = Field("paper", description=(
         "The paper writes sqrt(N(s) / (1 + N(s,a))); AlphaZero sqrt(N(s)) / (1 + N(s,a))."))
     critic_threshold: float = Field(0.5, ge=0, le=1, description=(

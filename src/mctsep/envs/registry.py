@@ -51,7 +51,9 @@ class EnvSpec:
     ``published`` holds rows of other methods' results for comparison tables (dicts with
     method, model, split, attempts, success, steps: one value per column, "All" first);
     ``splits`` names the default train and evaluation splits; ``version(data_path)`` names
-    the data set's version, the same on every machine holding it (output folders record it).
+    the data set's version, the same on every machine holding it (output folders record it);
+    ``start_progress(task)``, where the env can tell without playing, is r_o of the task's first
+    state (``mctsep envs check``: a task that pays partial reward for nothing skews B and P).
     """
 
     name: str
@@ -65,6 +67,7 @@ class EnvSpec:
     published: tuple[dict[str, Any], ...] = field(default=())
     published_split: str = ""
     version: Callable[[str | Path | None], str] = no_version
+    start_progress: Callable[[Task], float] | None = None
 
 
 _REGISTRY: dict[str, EnvSpec] = {}

@@ -93,7 +93,9 @@ def evaluate(
         episodes.append(episode)
         if on_episode:
             on_episode(episode, resumed)
-    report = summarise(episodes, meta or {}, columns)
+    # What actually ran, for every table drawn from this report (not the caller's defaults).
+    ran = {"max_steps": max_steps, "attempts": 1, "decode": decode}
+    report = summarise(episodes, {**(meta or {}), **ran}, columns)
     with atomic_open(out / "eval.md") as fh:
         fh.write(markdown_table(report))
     write_json(out / "eval.json", report, indent=1)  # last: the marker of a finished evaluation

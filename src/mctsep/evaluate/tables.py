@@ -97,19 +97,23 @@ def comparison_table(
     published: Sequence[dict[str, Any]] = (),
     published_split: str = "",
 ) -> str:
-    """Our measured row next to published rows (``EnvSpec.published``), each with split, model
-    and attempts."""
+    """Our measured row next to published rows (``EnvSpec.published``), each with split, model,
+    attempts and step cap: ours as the report's metadata says they ran, theirs as the source
+    states them (a published row without ``step_cap`` says "not stated")."""
     types = columns_of(report)
     cols = ["All", *types]
     meta = report.get("meta", {})
-    out = "| method | model | split | attempts | metric | " + " | ".join(cols) + " |\n"
-    out += "|---|---|---|---|---|" + "---|" * len(cols) + "\n"
+    out = ("| method | model | split | attempts | step cap | metric | " + " | ".join(cols)
+           + " |\n")
+    out += "|---|---|---|---|---|---|" + "---|" * len(cols) + "\n"
     ours = [report["overall"], *(report["by_type"].get(t) for t in types)]
-    for metric, key, digits in (("success", "success_rate", 2), ("steps", "steps_all", 1)):
+    cap, attempts = meta.get("max_steps", "?"), meta.get("attempts", 1)
+    for metric, key, digits in (("success", "success_rate", 2), ("steps (all)", "steps_all", 1),
+                                ("steps (won)", "steps_successes", 1)):
         cells = [_fmt(g[key], digits) if g else "-" for g in ours]
         out += (f"| {label} | {meta.get('model', '?')} | {meta.get('split', '?')} "
-                f"({report['overall']['tasks']} tasks) | 1 | {metric} | " + " | ".join(cells)
-                + " |\n")
+                f"({report['overall']['tasks']} tasks) | {attempts} | {cap} | {metric} | "
+                + " | ".join(cells) + " |\n")
     for paper in published:
         for metric in ("success", "steps"):
             values = paper[metric]
@@ -117,5 +121,6 @@ def comparison_table(
                 continue
             cells = [_fmt(v, 2 if metric == "success" else 1) for v in values]
             out += (f"| {paper['method']} | {paper['model']} | {published_split} | "
-                    f"{paper['attempts']} | {metric} | " + " | ".join(cells) + " |\n")
+                    f"{paper['attempts']} | {paper.get('step_cap', 'not stated')} | {metric} | "
+                    + " | ".join(cells) + " |\n")
     return out

@@ -195,10 +195,13 @@ class MCTS:
         probs = list(self.policy.prior(tree.state(index), candidates))
         self.policy_calls += 1
         chosen = self._choose(probs)
-        weights = {i: probs[i] ** (1.0 / self.cfg.prior_temperature) for i in chosen}
-        total = sum(weights.values()) or 1.0
+        tempered = [p ** (1.0 / self.cfg.prior_temperature) for p in probs]
+        # Renormalised over the kept children (ours), or pi(a|s) itself: the mass of the
+        # actions not expanded then stays out of PUCT's exploration term.
+        kept = chosen if self.cfg.renormalise_prior else range(len(probs))
+        total = sum(tempered[i] for i in kept) or 1.0
         for i in sorted(chosen, key=lambda i: -probs[i]):
-            tree.add_child(index, candidates[i], weights[i] / total)
+            tree.add_child(index, candidates[i], tempered[i] / total)
 
     def _choose(self, probs: list[float]) -> list[int]:
         k = min(self.cfg.width, len(probs))

@@ -61,7 +61,7 @@ class Node:
     parent: int | None
     action: str | None  # the edge from the parent; None at the root
     depth: int
-    prior: float = 1.0  # pi(a | parent state), renormalised over the expanded children
+    prior: float = 1.0  # pi(a | parent state), tempered (search.renormalise_prior)
     observation: str | None = None  # None until the edge is first traversed
     candidates: list[str] = field(default_factory=list)  # admissible actions in this state
     children: list[int] = field(default_factory=list)

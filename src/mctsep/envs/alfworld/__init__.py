@@ -23,7 +23,7 @@ from pathlib import Path
 from mctsep.core.types import Task
 from mctsep.envs.alfworld.engine import AlfworldEnv, load_game
 from mctsep.envs.alfworld.paper import PAPER_ROWS, PAPER_SPLIT
-from mctsep.envs.alfworld.progress import GoalSpec, parse_goal, progress_of
+from mctsep.envs.alfworld.progress import GoalSpec, parse_goal, progress_of, start_progress
 from mctsep.envs.alfworld.tasks import (
     GAMES_DIR,
     GENERATED_PREFIX,
@@ -54,6 +54,7 @@ __all__ = [
     "load_game",
     "parse_goal",
     "progress_of",
+    "start_progress",
     "read_game_file",
     "task_type_of",
 ]
@@ -90,6 +91,10 @@ def data_version(data_path: str | Path | None) -> str:
     return ", ".join(f"{name} ({info['size']} B)" for name, info in sorted(archives.items()))
 
 
+def _start_progress(task: Task) -> float:
+    return start_progress(load_game(task)["pddl_problem"])
+
+
 def _generated_tasks(data_path: str | Path | None):
     from mctsep.envs.alfworld.generated import GeneratedTasks
 
@@ -98,7 +103,8 @@ def _generated_tasks(data_path: str | Path | None):
 
 _SHARED = dict(make=lambda max_steps: AlfworldEnv(max_steps=max_steps),
                task_types=PAPER_TASK_TYPES, slug=slug, resolve=resolve,
-               published=PAPER_ROWS, published_split=PAPER_SPLIT, train_split="train")
+               published=PAPER_ROWS, published_split=PAPER_SPLIT, train_split="train",
+               start_progress=_start_progress)
 register(EnvSpec(name="alfworld", tasks=AlfworldTasks, eval_split="valid_seen",
                  version=data_version, **_SHARED))
 register(EnvSpec(name="generated", tasks=_generated_tasks, eval_split="test",

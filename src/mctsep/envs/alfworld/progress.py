@@ -82,3 +82,37 @@ def progress_of(facts: list[Any], goal: GoalSpec, won: bool) -> float:
     ):
         return PROGRESS_PARTIAL
     return PROGRESS_NONE
+
+
+@dataclass(frozen=True, slots=True)
+class _Arg:
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class InitFact:
+    """A fact of a PDDL problem's :init section, shaped like the engine's facts."""
+
+    name: str
+    arguments: tuple[_Arg, ...]
+
+
+_FACT = re.compile(r"\((\w+)((?: [\w.\-]+)+)\)")
+
+
+def initial_facts(pddl_problem: str) -> list[InitFact]:
+    """The facts of the problem's first state, read from its :init section (lower case, as the
+    engine names them) without starting the engine."""
+    start, end = pddl_problem.find("(:init"), pddl_problem.find("(:goal")
+    if start < 0 or end < start:
+        raise EnvError("unsupported PDDL problem: no (:init ...) before (:goal ...)")
+    return [InitFact(m.group(1).lower(), tuple(_Arg(a.lower()) for a in m.group(2).split()))
+            for m in _FACT.finditer(pddl_problem[start:end])]
+
+
+def start_progress(pddl_problem: str) -> float:
+    """r_o of a game's first state: 0 when the partial reward must be earned. (A Pick-2 game
+    whose first object already lay in place would pay 0.5 for doing nothing; ALFWorld's
+    generator never makes one, and ``mctsep envs check`` verifies it for a data set.)"""
+    return progress_of(initial_facts(pddl_problem), parse_goal(pddl_problem), won=False)
+

@@ -13,9 +13,11 @@ A prior call costs, instead of one full forward per candidate:
 Scoring (the paper's pi_theta(a|s)): the continuation of a candidate is its tokens followed by the
 assistant's end-of-turn token (``PromptRenderer.continuation_ids``), so a candidate that is a
 prefix of another ("go to drawer 1" / "go to drawer 10") is not credited with the longer one's
-mass. Its score is the MEAN token log-probability (length normalisation); the prior is the
-softmax of the scores over the candidates. The result equals scoring every candidate with its own
-full forward and no cache (tests/policy/test_hf_policy.py, 1e-4 in float32).
+mass. Its score is the MEAN token log-probability (length normalisation, ``action_score="mean"``)
+or the SUM (the model's log-probability of the whole action, what SFT and DPO optimise:
+``action_score="sum"``); the prior is the softmax of the scores over the candidates. The result
+equals scoring every candidate with its own full forward and no cache
+(tests/policy/test_hf_policy.py, 1e-4 in float32).
 
 Not thread-safe: one policy object per search thread/process.
 """
@@ -56,6 +58,7 @@ class HFPolicy:
         cache_mb: float | None = _HF.cache_mb,
         score_batch: int = _HF.score_batch,
         scoring: str = _HF.scoring,
+        action_score: str = _DEFAULTS.action_score,
         max_new_tokens: int = _DEFAULTS.max_new_tokens,
         critic_question: str = CRITIC_QUESTION,
         system_prompt: str = SYSTEM_PROMPT,
@@ -78,6 +81,9 @@ class HFPolicy:
         # A custom 4D mask reaches eager/sdpa attention as is; other kernels get the batch layout.
         attention = getattr(model.config, "_attn_implementation", "sdpa")
         self.scoring = scoring if attention in ("eager", "sdpa") else "batched"
+        if action_score not in ("mean", "sum"):
+            raise ValueError(f"action_score must be 'mean' or 'sum', got {action_score!r}")
+        self.action_score = action_score
         self.max_new_tokens = max_new_tokens
         self.critic_question = critic_question
         self.stats = stats if stats is not None else PolicyStats()
@@ -112,6 +118,7 @@ class HFPolicy:
             "cache_mb": config.hf.cache_mb,
             "score_batch": config.hf.score_batch,
             "scoring": config.hf.scoring,
+            "action_score": config.action_score,
             "max_new_tokens": config.max_new_tokens,
             "critic_question": config.critic_question,
             "stats": stats,
@@ -195,19 +202,30 @@ class HFPolicy:
     # -- scoring -----------------------------------------------------------------------------
 
     def scores(self, state: State, candidates: Sequence[str]) -> list[float]:
-        """Length-normalised log-likelihood of each candidate as the assistant's reply."""
+        """Each candidate's score as the assistant's reply: its mean or summed token
+        log-probability (``action_score``)."""
+        found = self.action_logprobs(state, candidates)
+        if self.action_score == "sum":
+            return [total for total, _ in found]
+        return [total / length for total, length in found]
+
+    def action_logprobs(
+        self, state: State, candidates: Sequence[str]
+    ) -> list[tuple[float, int]]:
+        """(summed log-probability, token count) of each candidate's continuation: both
+        scores from one forward (benchmarks/prior_scoring.py compares them)."""
         if not candidates:
             raise ValueError("prior() needs at least one candidate")
         self.stats.prior_calls += 1
         ids = self.renderer.prompt_ids(state, candidates)
         kv, last_logits = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
         continuations = [self.renderer.continuation_ids(c) for c in candidates]
-        scores: list[float] = []
+        found: list[tuple[float, int]] = []
         for start in range(0, len(continuations), self.score_batch):
             chunk = continuations[start : start + self.score_batch]
             totals = self._score_batch(kv, last_logits, chunk)
-            scores += [t / len(c) for t, c in zip(totals, chunk, strict=True)]
-        return scores
+            found += [(t, len(c)) for t, c in zip(totals, chunk, strict=True)]
+        return found
 
     def _score_batch(
         self, kv: DynamicCache, last_logits: torch.Tensor, continuations: list[list[int]]
