@@ -87,6 +87,26 @@ def test_token_ids_equal_the_chat_template_rendering_of_messages(tokenizer):
             assert ids == template_ids(tokenizer, renderer.messages(state, candidates, question))
 
 
+def test_history_tokens_keeps_the_most_recent_pairs_that_fit(tokenizer):
+    full = PromptRenderer(tokenizer)
+    state = states()[-1]
+    whole = len(full.prefix_ids(state))
+    head = len(full.prefix_ids(State(state.goal, state.observation)))
+    budget = (head + whole) // 2
+    renderer = PromptRenderer(tokenizer, history_tokens=budget)
+    kept = renderer.history(state)
+    assert 0 < len(kept) < len(state.history) and kept == state.history[-len(kept):]
+    assert len(renderer.prefix_ids(state)) <= budget  # the budget holds ...
+    one_more = PromptRenderer(tokenizer, history_window=len(kept) + 1)
+    assert len(one_more.prefix_ids(state)) > budget  # ... and is used: one more pair would not
+    # messages and ids agree under the budget too (training rows render messages)
+    ids = renderer.prompt_ids(state, CANDIDATES)
+    assert ids == template_ids(tokenizer, renderer.messages(state, CANDIDATES))
+    turns = renderer.messages(state, CANDIDATES)
+    assert turns[1]["content"] == FIRST_OBSERVATION  # the goal stays
+    assert PromptRenderer(tokenizer, history_tokens=1).history(state) == ()
+
+
 def test_continuation_ends_with_the_end_of_turn_token(tokenizer):
     renderer = PromptRenderer(tokenizer)
     im_end = tokenizer.convert_tokens_to_ids("<|im_end|>")

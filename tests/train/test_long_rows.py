@@ -33,6 +33,7 @@ def test_trim_keeps_goal_recent_turns_and_action(tiny_tokenizer):
     config = tiny_config(max_length=full // 2)
     kept, stats = fit_prompt_rows([row], _length(tiny_tokenizer), config, "SFT")
     assert (stats.trimmed, stats.dropped) == (1, 0)
+    assert stats.by_source == {"pair": {"rows": 1, "trimmed": 1, "dropped": 0}}
     prompt = kept[0]["prompt"]
     assert stats.longest == _length(tiny_tokenizer)(prompt, row) <= config.max_length
     assert prompt[:2] == row["prompt"][:2]  # system prompt, first observation (goal)
@@ -49,6 +50,9 @@ def test_drop_and_error_modes(tiny_tokenizer):
         rows, _length(tiny_tokenizer), tiny_config(max_length=short, long_rows="drop"), "SFT"
     )
     assert (len(kept), stats.dropped, stats.trimmed) == (1, 1, 0)
+    # per source: the long row (no source: a P row) dropped, the expert row kept
+    assert stats.by_source == {"pair": {"rows": 1, "trimmed": 0, "dropped": 1},
+                               "expert": {"rows": 1, "trimmed": 0, "dropped": 0}}
     with pytest.raises(TrainError, match="row 0 has .* tokens"):
         fit_prompt_rows(
             rows, _length(tiny_tokenizer), tiny_config(max_length=short, long_rows="error"), "SFT"

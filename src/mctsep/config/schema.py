@@ -69,6 +69,13 @@ class PolicyConfig(Section):
     dtype: Literal["auto", "float32", "bfloat16", "float16"] = "auto"
     history_window: int | None = Field(None, description=(
         "Keep the last N (action, observation) pairs in the prompt; None keeps all."))
+    history_tokens: int | None = Field(None, ge=1, description=(
+        "Keep the most recent (action, observation) pairs whose prompt, up to the last "
+        "observation (system prompt and first observation included, and always kept), fits in "
+        "N tokens; the same "
+        "budget shapes every training row, so training prompts are prompts the policy sees. "
+        "None: no budget (then train.long_rows trims rows over train.max_length, which inference "
+        "does not)."))
     list_candidates: bool = Field(True, description=(
         "List the admissible actions in each turn, as the paper's prompt does."))
     max_new_tokens: int = Field(32, ge=1, description=(

@@ -11,7 +11,8 @@ import importlib
 
 from mctsep.config import PolicyConfig
 from mctsep.core.errors import ConfigError
-from mctsep.policy.base import Policy
+from mctsep.policy.base import Policy, PolicyError
+from mctsep.policy.prompts import PromptRenderer
 
 # backend name -> "module:Class" whose ``from_config(PolicyConfig)`` builds the policy
 BACKENDS: dict[str, str] = {
@@ -37,6 +38,16 @@ def policy_identity(cfg: PolicyConfig) -> dict[str, str | None]:
     cls = backend_class(cfg.backend)
     identity = getattr(cls, "identity", None)
     return identity(cfg) if identity is not None else {}
+
+
+def prompt_renderer(cfg: PolicyConfig) -> PromptRenderer:
+    """The renderer of ``cfg``'s prompts (its tokenizer, no weights), for training rows that
+    must match what the policy sees (``policy.history_tokens``)."""
+    cls = backend_class(cfg.backend)
+    if not hasattr(cls, "renderer"):
+        raise PolicyError(f"policy.backend={cfg.backend} cannot render prompts without its "
+                          "model: leave policy.history_tokens unset")
+    return cls.renderer(cfg)
 
 
 def make_policy(cfg: PolicyConfig) -> Policy:

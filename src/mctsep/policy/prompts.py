@@ -29,6 +29,10 @@ observation) pairs. Once an episode is longer than N, the oldest kept pair chang
 so s_{t+1} no longer extends s_t after the first observation: the prefix cache
 (``policy/cache.py``) then reuses the longest common prefix (system prompt + first observation)
 and re-prefills the window. Leave it None (the default) unless prompts outgrow the model's context.
+``history_tokens=N`` keeps, of those, the most recent pairs whose prefix fits in N tokens (system
+prompt and first observation are always kept): a budget in the model's own tokens, which the
+training rows share (``train.datasets.prompter``), so no training prompt is one the policy would
+not see.
 """
 
 from __future__ import annotations
@@ -111,8 +115,12 @@ def messages(
     history_window: int | None = None,
     question: str | None = None,
     system_prompt: str = SYSTEM_PROMPT,
+    history: Sequence[tuple[str, str]] | None = None,
 ) -> list[Message]:
     """The conversation for ``state`` in TRL's format (list of {"role", "content"}).
+
+    ``history`` (the (action, observation) pairs to show) overrides ``history_window``: the
+    renderer passes the pairs its token budget keeps.
 
     Pass ``candidates`` to list them in the last user turn (None or empty: no list). A training
     row is ``{"messages": messages(s, c) + [{"role": "assistant", "content": a}]}`` (SFT) or
@@ -122,7 +130,8 @@ def messages(
         {"role": "system", "content": system_prompt.strip()},
         {"role": "user", "content": first_user_turn(state)},
     ]
-    for action, observation in windowed_history(state, history_window):
+    shown = windowed_history(state, history_window) if history is None else history
+    for action, observation in shown:
         turns.append({"role": "assistant", "content": action.strip()})
         turns.append({"role": "user", "content": observation.strip()})
     turns[-1]["content"] += last_turn_suffix(candidates, question)
@@ -149,9 +158,11 @@ class PromptRenderer:
         history_window: int | None = None,
         list_candidates: bool = True,
         system_prompt: str = SYSTEM_PROMPT,
+        history_tokens: int | None = None,
     ) -> None:
         self.tokenizer = tokenizer
         self.history_window = history_window
+        self.history_tokens = history_tokens
         self.list_candidates = list_candidates
         self.system_prompt = system_prompt.strip()
         self._encode = lru_cache(maxsize=8192)(self._encode_uncached)
@@ -233,15 +244,32 @@ class PromptRenderer:
         return messages(
             state,
             listed,
-            history_window=self.history_window,
             question=question,
             system_prompt=self.system_prompt,
+            history=self.history(state),
         )
+
+    def history(self, state: State) -> tuple[tuple[str, str], ...]:
+        """The (action, observation) pairs the prompt shows: the window's, then the most recent
+        ones whose prefix (:meth:`prefix_ids`) fits in ``history_tokens``."""
+        pairs = windowed_history(state, self.history_window)
+        if self.history_tokens is None:
+            return pairs
+        used = len(self._head) + len(self._encode(first_user_turn(state)))
+        glue = len(self._user_to_assistant) + len(self._assistant_to_user)
+        kept = 0
+        for action, observation in reversed(pairs):
+            cost = glue + len(self._encode(action.strip())) + len(self._encode(observation.strip()))
+            if used + cost > self.history_tokens:
+                break
+            used += cost
+            kept += 1
+        return pairs[len(pairs) - kept :]
 
     def prefix_ids(self, state: State) -> list[int]:
         """Ids up to the end of the last observation's content: shared by all of its children."""
         ids = [*self._head, *self._encode(first_user_turn(state))]
-        for action, observation in windowed_history(state, self.history_window):
+        for action, observation in self.history(state):
             ids += self._user_to_assistant
             ids += self._encode(action.strip())
             ids += self._assistant_to_user

@@ -8,7 +8,8 @@ Row formats (both standard TRL conversational formats):
   prompt inference uses. (A single ``{"messages": [...]}`` row per trajectory would train every
   action against a history whose earlier turns never show their candidate lists, unlike the
   prompts at inference.) With ``list_candidates=False`` the prompts of successive steps extend
-  each other, and one ``{"messages": [...]}`` row per trajectory is exact, so that is written.
+  each other, and one ``{"messages": [...]}`` row per trajectory is exact, so that is written
+  (unless ``history_tokens`` is set: then the window slides, and rows are per step).
 - DPO: ``{"prompt": messages(s_{t-1}, candidates), "chosen": [assistant a_w], "rejected":
   [assistant a_l]}``.
 
@@ -20,7 +21,7 @@ including the row's action) and numbers for inspection, so any tool can replay i
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,12 +37,32 @@ def _assistant(text: str) -> list[dict[str, str]]:
     return [{"role": "assistant", "content": text}]
 
 
+Prompt = Callable[[State, Sequence[str] | None], list[dict[str, str]]]
+
+
+def prompter(policy: PolicyConfig) -> Prompt:
+    """How rows render a state's prompt: as the policy does. With ``policy.history_tokens``
+    the budget is counted in the model's tokens, so the model's renderer (its tokenizer)
+    renders the rows; without, the plain message layout is the renderer's own."""
+    if policy.history_tokens is not None:
+        from mctsep.policy.factory import prompt_renderer
+
+        return prompt_renderer(policy).messages
+
+    def plain(state: State, candidates: Sequence[str] | None) -> list[dict[str, str]]:
+        listed = candidates if policy.list_candidates else None
+        return messages(state, listed, history_window=policy.history_window)
+
+    return plain
+
+
 def sft_rows(trajectories: Iterable[Trajectory], policy: PolicyConfig) -> list[dict[str, Any]]:
     """SFT rows for trajectories; a (task, action prefix) seen twice yields one row."""
     rows: list[dict[str, Any]] = []
     seen: set[tuple[str, tuple[str, ...]]] = set()
+    prompt = prompter(policy)
     for traj in trajectories:
-        if not policy.list_candidates:
+        if not policy.list_candidates and policy.history_tokens is None:
             key = (traj.task.id, traj.actions)
             if key not in seen:
                 seen.add(key)
@@ -63,9 +84,7 @@ def sft_rows(trajectories: Iterable[Trajectory], policy: PolicyConfig) -> list[d
             before = State(traj.state.goal, traj.state.observation, traj.state.history[:t])
             rows.append(
                 {
-                    "prompt": messages(
-                        before, traj.candidates[t], history_window=policy.history_window
-                    ),
+                    "prompt": prompt(before, traj.candidates[t]),
                     "completion": _assistant(prefix[-1]),
                     "task": traj.task.id,
                     "actions": list(prefix),
@@ -85,14 +104,11 @@ def _conversation(traj: Trajectory, policy: PolicyConfig) -> list[dict[str, str]
 
 def dpo_rows(pairs: Iterable[Preference], policy: PolicyConfig) -> list[dict[str, Any]]:
     rows = []
+    prompt = prompter(policy)
     for p in pairs:
         rows.append(
             {
-                "prompt": messages(
-                    p.state,
-                    p.candidates if policy.list_candidates else None,
-                    history_window=policy.history_window,
-                ),
+                "prompt": prompt(p.state, p.candidates),
                 "chosen": _assistant(p.chosen),
                 "rejected": _assistant(p.rejected),
                 "task": p.task.id,

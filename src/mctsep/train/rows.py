@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from transformers import PreTrainedTokenizerBase
@@ -29,6 +29,17 @@ class RowStats:
     trimmed: int = 0  # prompt history shortened to fit max_length
     dropped: int = 0  # too long even without history, or long_rows="drop"
     longest: int = 0  # tokens of the longest row kept
+    # per row source (expert / tree / rollout; P rows: "pair"): rows, trimmed, dropped. Dropping
+    # long rows biases B toward short trajectories: the training log shows by how much.
+    by_source: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def count(self, row: dict[str, Any], outcome: str) -> None:
+        """Tally ``row`` under its source: outcome "kept", "trimmed" or "dropped"."""
+        tally = self.by_source.setdefault(str(row.get("source", "pair")),
+                                          {"rows": 0, "trimmed": 0, "dropped": 0})
+        tally["rows"] += 1
+        if outcome != "kept":
+            tally[outcome] += 1
 
 
 def check_messages(value: Any, where: str, *, assistant_only: bool = False) -> list[Message]:
@@ -124,9 +135,13 @@ def fit_prompt_rows(
                     n = length(prompt, row)
             if n > config.max_length:
                 stats.dropped += 1
+                stats.count(row, "dropped")
                 continue
             stats.trimmed += 1
+            stats.count(row, "trimmed")
             row = {**row, "prompt": prompt}
+        else:
+            stats.count(row, "kept")
         stats.longest = max(stats.longest, n)
         kept.append(row)
     report_fit(stats, config, kind)
@@ -135,15 +150,19 @@ def fit_prompt_rows(
 
 def report_fit(stats: RowStats, config: TrainConfig, kind: str) -> None:
     if stats.trimmed or stats.dropped:
+        per_source = ", ".join(
+            f"{source}: {t['trimmed']} trimmed, {t['dropped']} dropped of {t['rows']}"
+            for source, t in sorted(stats.by_source.items()) if t["trimmed"] or t["dropped"])
         log.warning(
             "%s: %d of %d rows exceed max_length=%d: %d trimmed (oldest history turns removed), "
-            "%d dropped",
+            "%d dropped (%s)",
             kind,
             stats.trimmed + stats.dropped,
             stats.total,
             config.max_length,
             stats.trimmed,
             stats.dropped,
+            per_source,
         )
     if stats.dropped == stats.total:
         raise TrainError(

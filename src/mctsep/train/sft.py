@@ -113,7 +113,9 @@ def _fit_conversations(
                     f"SFT row {i} has {n} tokens, more than train.max_length={config.max_length}"
                 )
             stats.dropped += 1
+            stats.count(row, "dropped")
             continue
+        stats.count(row, "kept")
         stats.longest = max(stats.longest, n)
         kept.append(encoded)
     report_fit(stats, config, "SFT")

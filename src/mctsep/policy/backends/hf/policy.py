@@ -53,6 +53,7 @@ class HFPolicy:
         tokenizer: PreTrainedTokenizerBase,
         *,
         history_window: int | None = _DEFAULTS.history_window,
+        history_tokens: int | None = _DEFAULTS.history_tokens,
         list_candidates: bool = _DEFAULTS.list_candidates,
         cache_entries: int = _HF.cache_entries,
         cache_mb: float | None = _HF.cache_mb,
@@ -72,6 +73,7 @@ class HFPolicy:
             history_window=history_window,
             list_candidates=list_candidates,
             system_prompt=system_prompt,
+            history_tokens=history_tokens,
         )
         self.cache = PrefixCache(cache_entries, cache_mb)
         self.reuse = supports_prefix_reuse(model.config)
@@ -106,6 +108,20 @@ class HFPolicy:
         }
 
     @classmethod
+    def renderer(cls, config: PolicyConfig) -> PromptRenderer:
+        """The prompts ``config``'s policy would see, without loading its weights: training
+        rows are rendered with it, so they are the policy's own prompts."""
+        from transformers import AutoTokenizer
+
+        from mctsep.policy.backends.hf.loading import resolve_model_path
+
+        tokenizer = AutoTokenizer.from_pretrained(resolve_model_path(config.model),
+                                                  local_files_only=True)
+        return PromptRenderer(tokenizer, history_window=config.history_window,
+                              list_candidates=config.list_candidates,
+                              history_tokens=config.history_tokens)
+
+    @classmethod
     def from_config(cls, config: PolicyConfig) -> HFPolicy:
         """Load ``config.model`` (None: the default SmolLM2) and, if set, the critic model."""
         from mctsep.policy.backends.hf.loading import load_model
@@ -113,6 +129,7 @@ class HFPolicy:
         stats = PolicyStats()
         common = {
             "history_window": config.history_window,
+            "history_tokens": config.history_tokens,
             "list_candidates": config.list_candidates,
             "cache_entries": config.hf.cache_entries,
             "cache_mb": config.hf.cache_mb,
