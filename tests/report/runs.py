@@ -44,7 +44,8 @@ def episodes(wins: int) -> list[Episode]:
 
 def eval_report(stage: str) -> dict[str, Any]:
     return summarise(episodes(WINS[stage]), {"model": "SmolLM2-135M-Instruct", "stage": stage,
-                                             "split": "valid_seen"})
+                                             "split": "valid_seen", "max_steps": 50,
+                                             "attempts": 1})
 
 
 def sft_log(steps: int = 60, start: float = 2.4) -> list[dict[str, Any]]:

@@ -44,7 +44,9 @@ def test_evaluation_tables_carry_every_stage_and_the_paper_rows(built_run: Path)
     for paper in PAPER_ROWS:
         assert paper["method"] in html
     # Our rows are marked, the paper's are not.
-    assert html.count("<tr class=\"ours\">") == 6  # 3 stages x (success, steps)
+    # 3 stages x (success, steps over all tasks, steps over successes)
+    assert html.count("<tr class=\"ours\">") == 9
+    assert "step cap: 50" in html and "step cap: not stated" in html
     assert "iter_2" not in html.split("<h3>Comparison")[1].split("</table>")[0]  # no eval yet
 
 

@@ -144,8 +144,8 @@ def _evaluation(run: Run, plot: Plot) -> str:
 def _comparison(stages: list[Any], published: Any = (), published_split: str = "") -> str:
     """Every stage's rows, then the published rows once (``evaluate.comparison_table``).
 
-    Model, split and attempts go under the method's name, in small type: as separate columns
-    they push the per-type numbers off a laptop screen.
+    Model, split, attempts and step cap go under the method's name, in small type: as separate
+    columns they push the per-type numbers off a laptop screen.
     """
     paper_methods = {r["method"] for r in published}
     header: list[str] = []
@@ -159,15 +159,15 @@ def _comparison(stages: list[Any], published: Any = (), published_split: str = "
         paper = [r for r in rows if r[0] in paper_methods]
     body = []
     previous = None
-    for method, model, split, attempts, metric, *values in ours + paper:
+    for method, model, split, attempts, cap, metric, *values in ours + paper:
         cell = f"<strong>{esc(method)}</strong>"
         if method != previous:
             cell += (f"<div class=\"small\">{esc(model)} &middot; {esc(split)} &middot; "
-                     f"attempts: {esc(attempts)}</div>")
+                     f"attempts: {esc(attempts)} &middot; step cap: {esc(cap)}</div>")
         previous = method
         body.append([cell, esc(metric), *(esc(v) for v in values)])
     classes = ["ours"] * len(ours) + [""] * len(paper)
-    return (table([header[0], header[4], *header[5:]], body, classes, raw=True)
+    return (table([header[0], header[5], *header[6:]], body, classes, raw=True)
             + note("Paper rows: ALFWorld valid_unseen; Reflexion uses several attempts. Ours: "
                    "one greedy attempt per task on the split named in each row."))
 
