@@ -35,6 +35,8 @@ def test_archived_run_configs_still_load(path: Path) -> None:
     written = yaml.safe_load(path.read_text()).get("search", {})
     if "max_steps" in written:  # search.max_steps was renamed max_moves
         assert cfg.search.max_moves == written["max_steps"]
+    if "pair_rule" not in written:  # written before the rule existed: P was the paper's
+        assert cfg.search.pair_rule == "paper"
 
 
 def test_moved_keys_are_read_in_their_new_place_and_set_by_old_name() -> None:
