@@ -9,13 +9,21 @@ machine resumes), and the prefix cache's size.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from contextlib import AbstractContextManager
+from pathlib import Path
 from typing import Any
 
 from mctsep.config import PolicyConfig, RunConfig
 from mctsep.config.loading import INTRODUCED
+from mctsep.core import folder
 
-# What a recorded folder that lacks a key meant by it (core.folder.claim's ``implied``).
-IMPLIED = INTRODUCED
+
+def claim(
+    out: Path, kind: str, settings: Mapping[str, Any], force: bool = False
+) -> AbstractContextManager[Path]:
+    """``core.folder.claim`` with the meaning of keys added since a folder was recorded."""
+    return folder.claim(out, kind, settings, force=force, implied=INTRODUCED)
 
 # Fields that never change what a policy answers (paths are replaced by content digests).
 _POLICY_LEFT_OUT = {"model", "adapter", "critic_model", "device"}

@@ -48,9 +48,9 @@ def evaluate(
 
     --out remembers the model, adapter and settings that made it: evaluating another policy
     into it is refused (pass another --out, or --force)."""
-    from mctsep.core.folder import claim, ensure_writable
+    from mctsep.core.folder import ensure_writable
     from mctsep.envs import registry
-    from mctsep.provenance import IMPLIED, eval_settings
+    from mctsep.provenance import claim, eval_settings
 
     if decode not in ("score", "generate"):
         raise ConfigError(f"--decode must be 'score' or 'generate', not '{decode}'")
@@ -64,8 +64,7 @@ def evaluate(
     if not tasks:
         raise ConfigError(f"no tasks selected from split '{split}' (--limit {limit})")
     ensure_writable(out)
-    with claim(out, "eval", eval_settings(cfg, split, decode), force=force,
-               implied=IMPLIED):
+    with claim(out, "eval", eval_settings(cfg, split, decode), force=force):
         _play(cfg, spec, tasks, split, decode, out)
 
 

@@ -82,16 +82,16 @@ def run(
 
 def execute(cfg: RunConfig, root: Path, force: bool = False) -> None:
     """Check everything cheap, claim the folder (its settings, one writer), then run."""
-    from mctsep.core.folder import claim, ensure_writable
+    from mctsep.core.folder import ensure_writable
     from mctsep.pipeline import Pipeline
-    from mctsep.provenance import IMPLIED, run_settings
+    from mctsep.provenance import claim, run_settings
 
     start = time.perf_counter()
     ensure_writable(root)
     with task_progress(console) as bars:
         say = lambda m: bars.console.print(m, highlight=False)  # noqa: E731
         pipeline = Pipeline(cfg, root, say=say, bars=bars)  # validates before writing
-        with claim(root, "run", run_settings(cfg), force=force, implied=IMPLIED):
+        with claim(root, "run", run_settings(cfg), force=force):
             pipeline.run()
     print_table(console, stage_table(root))
     try:

@@ -56,9 +56,9 @@ def search(
     --out remembers the settings that made it: a second search with other settings is refused
     (pass another --out, or --force); more tasks or more workers extend it."""
     from mctsep.collect import collect, make_searcher, read_failures
-    from mctsep.core.folder import claim, ensure_writable
+    from mctsep.core.folder import ensure_writable
     from mctsep.envs import registry
-    from mctsep.provenance import IMPLIED, search_settings
+    from mctsep.provenance import claim, search_settings
 
     if sample not in ("first", "stratified"):
         raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
@@ -83,7 +83,7 @@ def search(
             return make_policy(policy_cfg)
 
     settings = search_settings(cfg, engine_cfg.max_steps)
-    with claim(out, "search", settings, force=force, implied=IMPLIED):
+    with claim(out, "search", settings, force=force):
         searcher = make_searcher(engine_cfg, cfg.policy, cfg.search, cfg.parallel, build_policy)
         where = f" on {cfg.parallel.workers} workers" if cfg.parallel.distributed else ""
         with task_progress(console) as bar:

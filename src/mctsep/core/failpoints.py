@@ -11,6 +11,7 @@ run reaches them:
     stage.<name>.done       after a stage's last file (its marker) is written
     collect.task            after one task's tree, B and P are written
     eval.episode            after one episode file is written
+    adapter.staged          a trainer's adapter complete in its temporary folder, not renamed
     adapter.saved           after a trainer renamed a complete adapter into ``.pending``
     adapter.logs            after a stage's logs and metrics, before the adapter's final rename
 """

@@ -107,13 +107,11 @@ class MCTS:
         self._rng = random.Random(config.seed)
         self.env_steps = 0
         self.policy_calls = 0
-        self.critic_verdicts = {"accepted": 0, "rejected": 0}  # of the current search
 
     def search(self, task: Task) -> Tree:
         start = time.perf_counter()
         steps0, calls0 = self.env_steps, self.policy_calls
         self._rng = random.Random(f"{self.cfg.seed}:{task.id}")
-        self.critic_verdicts = {"accepted": 0, "rejected": 0}
         observation = self.env.reset(task)
         tree = Tree.new(task, observation, self._candidates())
         tree.snapshots[ROOT] = self.env.snapshot()
@@ -131,6 +129,7 @@ class MCTS:
             tree.moves.append(move_root)
             if self.on_move:
                 self.on_move(tree, move_root)
+        tau = self.cfg.critic_threshold
         tree.stats = {
             "seconds": time.perf_counter() - start,
             "env_steps": self.env_steps - steps0,
@@ -138,8 +137,9 @@ class MCTS:
             "nodes": len(tree.nodes),
             "won": float(any(tree.nodes[m].won for m in tree.moves)),
             # the self-critic's gate: an untrained critic can stop the tree from growing
-            "critic_accepted": self.critic_verdicts["accepted"],
-            "critic_rejected": self.critic_verdicts["rejected"],
+            # (asked once per node, kept on the node: the counts are read off the tree)
+            "critic_accepted": sum(n.critic is not None and n.critic > tau for n in tree.nodes),
+            "critic_rejected": sum(n.critic is not None and n.critic <= tau for n in tree.nodes),
         }
         tree.snapshots.clear()  # engine state is only valid for this run
         return tree
@@ -181,8 +181,6 @@ class MCTS:
         if node.critic is None:
             node.critic = float(self.policy.critic(tree.state(index)))
             self.policy_calls += 1
-            verdict = "accepted" if node.critic > self.cfg.critic_threshold else "rejected"
-            self.critic_verdicts[verdict] += 1
         return node.critic > self.cfg.critic_threshold
 
     def _expand(self, tree: Tree, index: int) -> None:
