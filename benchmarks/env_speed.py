@@ -22,6 +22,7 @@ import time
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.tables import print_table
 from mctsep.envs.alfworld import PAPER_TASK_TYPES, AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import Snapshot
 
@@ -99,7 +100,7 @@ def main() -> None:
         a, b = unpatched[name], patched[name]
         ratio = b / a if name == "steps / s" else a / b
         table.add_row(name, f"{a:.2f}", f"{b:.2f}", f"{ratio:.1f}x")
-    console.print(table)
+    print_table(console, table, machine=True)
     cost = Table(title="returning to a state at depth d (from depth 20), memoised engine")
     for col in ("depth", "restore ms", "reset + replay ms", "ratio"):
         cost.add_column(col, justify="right")
@@ -107,7 +108,7 @@ def main() -> None:
         f_ms = statistics.median(fast[depth]) * 1e3
         s_ms = statistics.median(slow[depth]) * 1e3
         cost.add_row(str(depth), f"{f_ms:.3f}", f"{s_ms:.0f}", f"{s_ms / f_ms:,.0f}x")
-    console.print(cost)
+    print_table(console, cost, machine=True)
 
 
 def straight_play(split: str, games: int) -> dict[str, float]:

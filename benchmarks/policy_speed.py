@@ -36,6 +36,7 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.tables import print_table
 from mctsep.core.state import State
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.policy.backends.hf.loading import load_model
@@ -244,7 +245,7 @@ def main() -> None:
             vs_shared,
             "" if row.max_diff is None else f"{row.max_diff:.1e}",
         )
-    console.print(table)
+    print_table(console, table, machine=True)
     console.print(
         f"bfloat16 picks the same best candidate as float32 on {agree}/{len(records)} steps"
     )

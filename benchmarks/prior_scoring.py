@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Console
+from rich.progress import track
 from rich.table import Table
 
 from mctsep.cli.tables import print_table
@@ -74,10 +75,10 @@ def softmax_at(scores: list[float], index: int) -> float:
     return weights[index] / sum(weights)
 
 
-def measure(policy, found: list[Decision]) -> dict[str, dict[str, float]]:
+def measure(policy, found: list[Decision], label: str) -> dict[str, dict[str, float]]:
     ranks: dict[str, list[int]] = {"mean": [], "sum": []}
     probs: dict[str, list[float]] = {"mean": [], "sum": []}
-    for d in found:
+    for d in track(found, description=f"scoring {label}", console=Console(stderr=True)):
         pairs = policy.action_logprobs(d.state, d.candidates)
         i = d.candidates.index(d.expert)
         for name, scores in (("mean", [t / n for t, n in pairs]), ("sum", [t for t, _ in pairs])):
@@ -95,11 +96,15 @@ def main() -> None:
     parser.add_argument("--split", default="valid_seen")
     parser.add_argument("--states", type=int, default=300)
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--dtype", default=None, help="override policy.dtype (bfloat16 is slow "
+                        "on CPUs without AMX-BF16 / AVX512-BF16: issue #17)")
     args = parser.parse_args()
 
     from mctsep.policy.factory import make_policy
 
     cfg = load_yaml(args.config, RunConfig)
+    if args.dtype:
+        cfg = cfg.model_copy(update={"policy": cfg.policy.model_copy(update={"dtype": args.dtype})})
     found = decisions(args.split, args.states, tuple(cfg.search.exclude_actions))
     candidates = statistics.fmean(len(d.candidates) for d in found)
     models = [("base model", None)] + ([("after expert SFT", args.adapter)] if args.adapter
@@ -108,7 +113,7 @@ def main() -> None:
     for label, adapter in models:
         policy = make_policy(cfg.policy.model_copy(
             update={"adapter": str(adapter) if adapter else None}))
-        results[label] = measure(policy, found)
+        results[label] = measure(policy, found, label)
         del policy
     table = Table(title=f"expert action under the prior: {len(found)} {args.split} states, "
                         f"{candidates:.1f} admissible actions on average (1 = top)")
@@ -118,11 +123,12 @@ def main() -> None:
         for name, r in by_score.items():
             table.add_row(label, name, f"{r['mean_rank']:.2f}", f"{r['top1']:.3f}",
                           f"{r['mean_prior']:.3f}")
-    print_table(Console(), table)
+    print_table(Console(), table, machine=True)
     if args.out:
         args.out.write_text(json.dumps({"split": args.split, "states": len(found),
                                         "mean_candidates": candidates, "config": str(args.config),
                                         "adapter": str(args.adapter) if args.adapter else None,
+                                        "dtype": cfg.policy.dtype,
                                         "results": results}, indent=1) + "\n")
 
 

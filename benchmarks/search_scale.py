@@ -28,6 +28,7 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.tables import print_table
 from mctsep.collect import InProcessSearcher, collect
 from mctsep.collect.ray_pool import RayPool, WorkerSpec
 from mctsep.config import EnvConfig, ParallelConfig, PolicyConfig, search_preset
@@ -101,7 +102,7 @@ def main() -> None:
         rate = n / r["seconds"] * 60
         table.add_row(name.split(" ")[0], str(int(r["threads"])), f"{r['seconds']:.0f}",
                       f"{r['startup']:.0f}", f"{rate:.2f}", f"{rate / base:.2f}x")
-    console.print(table)
+    print_table(console, table, machine=True)
     console.print(f"same search decisions in both modes: {same} / {n} trees (thread counts "
                   "differ: see the module docstring)", highlight=False)
 

@@ -18,6 +18,7 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.tables import print_table
 from mctsep.config import PolicyConfig, search_preset
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import Snapshot, Step, Task
@@ -107,7 +108,7 @@ def main() -> None:
     add("engine resets (hard) / task", lambda t: t["hard_resets"] / n, "{:.0f}")
     add("|B| / task", lambda t: t["B"] / n, ratio=False)
     add("|P| / task", lambda t: t["P"] / n, ratio=False)
-    console.print(table)
+    print_table(console, table, machine=True)
     console.print(f"identical trees in both modes: {'yes' if same else 'NO'}")
 
 

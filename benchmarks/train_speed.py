@@ -22,6 +22,7 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.tables import print_table
 from mctsep.config import PolicyConfig, TrainConfig
 from mctsep.core.sampling import stratified
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
@@ -84,7 +85,7 @@ def main() -> None:
         table.add_row(dtype, f"{seconds:.0f}", f"{seconds / len(train):.2f}",
                       f"{base / seconds:.2f}", f"{losses[0]:.3f} -> {losses[-1]:.3f}",
                       f"{held:.3f}")
-    console.print(table)
+    print_table(console, table, machine=True)
 
 
 if __name__ == "__main__":

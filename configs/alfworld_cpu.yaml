@@ -3,8 +3,10 @@
 # Sized for a 2-core machine in about two and a half hours: 160 expert walkthroughs, one
 # iteration of MCTS on 48 train tasks (two Ray workers), evaluation on 18 valid_seen tasks
 # (3 per type). Measured in two parts (results/2026-12-15-alfworld-cpu/README.md): 87 min with 24
-# search tasks and reference "base", then 69 min resumed with the settings below. Inference in bfloat16 (2.4x faster than float32 on this AMX CPU, same choices:
-# benchmarks/policy_speed.py); training stays float32.
+# search tasks and reference "base", then 69 min resumed with the settings below, on a CPU with
+# AMX, where bfloat16 inference was 2.4x faster than float32. dtype: auto infers in bfloat16 only
+# on such a CPU (on an AVX2-only one bfloat16 is 4.6x slower: docs/speed.md); training stays
+# float32.
 env:
   name: alfworld
   max_steps: 30          # the paper evaluates at 50; 30 keeps a failing episode short on a CPU
@@ -13,7 +15,7 @@ policy:
   # trajectory is one {"messages"} SFT row: every action trained in one forward (~15x cheaper
   # per action than a row per step). Actions are still chosen among the admissible ones by prior.
   list_candidates: false
-  dtype: bfloat16
+  dtype: auto
 search:
   simulations: 3         # the paper's budget ...
   max_depth: 10

@@ -28,6 +28,15 @@ def claim(
 # Fields that never change what a policy answers (paths are replaced by content digests).
 _POLICY_LEFT_OUT = {"model", "adapter", "critic_model", "device"}
 _HF_LEFT_OUT = {"cache_entries", "cache_mb"}
+# Search fields that change how fast a tree is built, never the tree.
+_SEARCH_LEFT_OUT = {"memoise"}
+
+
+def _search(cfg: RunConfig) -> dict[str, Any]:
+    data = cfg.search.model_dump(mode="json")
+    for key in _SEARCH_LEFT_OUT:
+        data.pop(key, None)
+    return data
 
 
 def policy_settings(cfg: PolicyConfig) -> dict[str, Any]:
@@ -50,7 +59,7 @@ def data_settings(cfg: RunConfig) -> dict[str, Any]:
 def search_settings(cfg: RunConfig, engine_max_steps: int) -> dict[str, Any]:
     return {
         "env": {**data_settings(cfg), "max_steps": engine_max_steps},
-        "search": cfg.search.model_dump(mode="json"),
+        "search": _search(cfg),
         "policy": policy_settings(cfg.policy),
     }
 
@@ -68,6 +77,7 @@ def run_settings(cfg: RunConfig) -> dict[str, Any]:
     """A run's whole config but where it runs (parallel.*), with weights and data identified."""
     data = cfg.model_dump(mode="json")
     data.pop("parallel", None)
+    data["search"] = _search(cfg)
     data["policy"] = policy_settings(cfg.policy)
     data["env"] = {**data["env"], **data_settings(cfg)}
     data["env"].pop("data_path", None)

@@ -207,3 +207,25 @@ def test_counters_and_protocols(policy):
     assert stats["cache_hits"] == 1 and stats["cache_misses"] == 1
     policy.stats.reset()
     assert policy.stats.calls == 0
+
+
+def test_dtype_as_it_ran_is_reported_and_recorded_by_evaluation(tiny_tokenizer, tmp_path):
+    from mctsep.evaluate import evaluate
+    from tests.test_eval import TASKS, FakeEnv
+
+    half = HFPolicy(tiny_llama(len(tiny_tokenizer)).to(torch.bfloat16), tiny_tokenizer)
+    assert half.dtype == "bfloat16"
+    report = evaluate(TASKS[:1], FakeEnv(), half, tmp_path, max_steps=2)
+    assert report["meta"]["dtype"] == "bfloat16"
+
+
+def test_shared_prefixes_are_fed_once_with_equal_scores(tiny_model, tiny_tokenizer):
+    shared = HFPolicy(tiny_model, tiny_tokenizer)
+    apart = HFPolicy(tiny_model, tiny_tokenizer)
+    apart.share_prefixes = False
+    for state in states():
+        got, want = shared.scores(state, CANDIDATES), apart.scores(state, CANDIDATES)
+        assert got == pytest.approx(want, abs=1e-5)
+        assert got == pytest.approx(naive_scores(shared, state, CANDIDATES), abs=1e-5)
+    # "go to ..." and "... drawer 1" are fed once: fewer scored tokens than one copy each
+    assert 0 < shared.stats.tokens_scored < apart.stats.tokens_scored

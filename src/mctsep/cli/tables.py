@@ -11,7 +11,17 @@ from rich.console import Console
 from rich.table import Table
 
 
-def print_table(console: Console, table: Table) -> None:
+def print_table(console: Console, table: Table, machine: bool = False) -> None:
+    """``machine``: print the CPU line (model, cores, bf16 kernels) under the table, as every
+    benchmark does: speed figures depend on it (docs/speed.md)."""
+    _print(console, table)
+    if machine:
+        from mctsep.core.machine import describe
+
+        console.print(describe(), highlight=False, soft_wrap=True)
+
+
+def _print(console: Console, table: Table) -> None:
     if console.is_terminal:
         console.print(table)
         return

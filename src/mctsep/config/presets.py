@@ -75,13 +75,13 @@ def demo_config(env: str) -> RunConfig:
     """Sized to finish within 15 minutes on a 2-core CPU with SmolLM2-135M: 6 evaluation tasks
     (one per type) capped at 15 steps, 64 expert walkthroughs (one {"messages"} row each, as
     configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations on 2 tasks
-    (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference in
-    bfloat16 (faster on an AMX CPU: benchmarks/policy_speed.py)."""
+    (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference in the
+    dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16 kernels)."""
     from mctsep.envs import registry
 
     return RunConfig(
         env=EnvConfig(name=env, max_steps=15),
-        policy=PolicyConfig(list_candidates=False, dtype="bfloat16"),
+        policy=PolicyConfig(list_candidates=False),
         search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
         # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows
         train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,

@@ -94,7 +94,8 @@ def evaluate(
         if on_episode:
             on_episode(episode, resumed)
     # What actually ran, for every table drawn from this report (not the caller's defaults).
-    ran = {"max_steps": max_steps, "attempts": 1, "decode": decode}
+    ran = {"max_steps": max_steps, "attempts": 1, "decode": decode,
+           "dtype": getattr(policy, "dtype", None)}  # 'auto' as it resolved on this machine
     report = summarise(episodes, {**(meta or {}), **ran}, columns)
     with atomic_open(out / "eval.md") as fh:
         fh.write(markdown_table(report))

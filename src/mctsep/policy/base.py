@@ -55,7 +55,8 @@ class PolicyStats:
 
     ``tokens_prefilled`` counts prompt tokens actually run through the model (after cache reuse);
     ``tokens_reused`` the prompt tokens served from the prefix cache instead; ``tokens_scored``
-    the candidate-continuation tokens fed in the batched scoring forward.
+    the candidate-continuation tokens fed in the batched scoring forward; ``memo_hits`` the
+    questions answered from a search's memo, which reach none of the others.
     """
 
     prior_calls: int = 0
@@ -68,6 +69,7 @@ class PolicyStats:
     tokens_generated: int = 0
     cache_hits: int = 0
     cache_misses: int = 0
+    memo_hits: int = 0  # answers served by policy.memo.MemoPolicy without a model call
 
     @property
     def calls(self) -> int:

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from mctsep.config import SearchConfig
 from mctsep.envs.base import Env, Task
 from mctsep.policy.base import Policy
+from mctsep.policy.memo import MemoPolicy
 from mctsep.search.tree import ROOT, Node, Rollout, Tree
 
 # --- the pure parts: selection score, child choice, backup ---------------------------------
@@ -100,7 +101,8 @@ class MCTS:
         on_move: Callable[[Tree, int], None] | None = None,
     ) -> None:
         self.env = env
-        self.policy = policy
+        self.base_policy = policy  # self.policy: this, memoised per tree (search.memoise)
+        self.policy: Policy = policy
         self.cfg = config
         self.on_move = on_move
         self._at: int | None = None  # which node's state the environment is in, if any
@@ -112,6 +114,7 @@ class MCTS:
         start = time.perf_counter()
         steps0, calls0 = self.env_steps, self.policy_calls
         self._rng = random.Random(f"{self.cfg.seed}:{task.id}")
+        self.policy = MemoPolicy(self.base_policy) if self.cfg.memoise else self.base_policy
         observation = self.env.reset(task)
         tree = Tree.new(task, observation, self._candidates())
         tree.snapshots[ROOT] = self.env.snapshot()
@@ -142,6 +145,7 @@ class MCTS:
             "critic_rejected": sum(n.critic is not None and n.critic <= tau for n in tree.nodes),
         }
         tree.snapshots.clear()  # engine state is only valid for this run
+        self.policy = self.base_policy  # the memo's states belong to this tree
         return tree
 
     # -- one simulation ----------------------------------------------------------------------

@@ -202,9 +202,7 @@ def train_dpo(
     config = config or TrainConfig()
     check_reference(config, adapter)
     clean = clean_dpo_rows(rows)
-    base = lora.resolve_base(base_model)
-    device, dtype = lora.device_and_dtype(config)
-    tokenizer = lora.load_tokenizer(base)
+    base, device, dtype, tokenizer = lora.base_device_dtype_tokenizer(base_model, config)
 
     def length(prompt: list[Message], row: dict[str, Any]) -> int:
         return max(len(chat_ids(tokenizer, prompt + row[key])) for key in ("chosen", "rejected"))

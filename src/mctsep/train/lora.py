@@ -32,9 +32,18 @@ def resolve_base(base_model: str | Path | None) -> Path:
 def device_and_dtype(config: TrainConfig) -> tuple[torch.device, torch.dtype]:
     try:
         device = loading.resolve_device(config.device)
-        return device, loading.resolve_dtype(config.dtype, device)
+        return device, loading.resolve_dtype(config.dtype, device, inference=False)
     except PolicyError as exc:
         raise TrainError(f"train.device: {exc}") from exc
+
+
+def base_device_dtype_tokenizer(
+    base_model: str | Path | None, config: TrainConfig
+) -> tuple[Path, torch.device, torch.dtype, PreTrainedTokenizerBase]:
+    """What both trainers resolve first, each step's error naming the setting to fix."""
+    base = resolve_base(base_model)
+    device, dtype = device_and_dtype(config)
+    return base, device, dtype, load_tokenizer(base)
 
 
 def load_tokenizer(path: Path) -> PreTrainedTokenizerBase:

@@ -142,9 +142,7 @@ def train_sft(
 
     config = config or TrainConfig()
     kind, clean = _clean_rows(rows)
-    base = lora.resolve_base(base_model)
-    device, dtype = lora.device_and_dtype(config)
-    tokenizer = lora.load_tokenizer(base)
+    base, device, dtype, tokenizer = lora.base_device_dtype_tokenizer(base_model, config)
     if kind == "prompt_completion":
 
         def length(prompt: list[Message], row: dict[str, Any]) -> int:

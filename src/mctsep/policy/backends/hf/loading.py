@@ -40,6 +40,7 @@ from transformers import (
     PreTrainedTokenizerBase,
 )
 
+from mctsep.core import machine
 from mctsep.core.files import DataError, read_json
 from mctsep.policy.base import PolicyError
 
@@ -219,12 +220,14 @@ def resolve_device(device: str) -> torch.device:
     return torch.device(device)
 
 
-def resolve_dtype(dtype: str, device: torch.device) -> torch.dtype:
-    """'auto' is float32 on CPU (exact, and CPU half precision is slow), bf16/fp16 on GPU."""
+def resolve_dtype(dtype: str, device: torch.device, inference: bool = True) -> torch.dtype:
+    """'auto': on a GPU bf16 (fp16 where bf16 is unsupported); on a CPU bf16 for inference only
+    where the CPU has bf16 matmul kernels (core.machine), float32 otherwise and for training
+    (exact; bf16 training on a CPU trades accuracy for a speed-up that depends on the CPU too)."""
     if dtype == "auto":
-        if device.type != "cuda":
-            return torch.float32
-        return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+        if device.type == "cuda":
+            return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+        return torch.bfloat16 if inference and machine.cpu_has_fast_bf16() else torch.float32
     return getattr(torch, dtype)
 
 

@@ -78,6 +78,9 @@ class HFPolicy:
         self.cache = PrefixCache(cache_entries, cache_mb)
         self.reuse = supports_prefix_reuse(model.config)
         self.score_batch = score_batch
+        # the packed layout feeds a prefix shared by candidates once (off: once per candidate,
+        # for benchmarks/search_speed.py's before-and-after)
+        self.share_prefixes = True
         if scoring not in ("packed", "batched"):
             raise ValueError(f"scoring must be 'packed' or 'batched', got {scoring!r}")
         # A custom 4D mask reaches eager/sdpa attention as is; other kernels get the batch layout.
@@ -95,6 +98,11 @@ class HFPolicy:
         self.pad_id = int(pad if pad is not None else self.renderer.end_of_turn_ids[-1])
         self._yes_ids = self._first_token_ids(YES_WORDS)
         self._no_ids = self._first_token_ids(NO_WORDS)
+
+    @property
+    def dtype(self) -> str:
+        """The weights' dtype as it ran ('auto' resolved), for result files' metadata."""
+        return str(self.model.dtype).removeprefix("torch.")
 
     @classmethod
     def identity(cls, config: PolicyConfig) -> dict[str, str | None]:
@@ -261,7 +269,6 @@ class HFPolicy:
         else:
             rest = self._rest_batched(kv, continuations)
         self.stats.forwards += 1
-        self.stats.tokens_scored += sum(len(c) - 1 for c in continuations)
         return [f + r for f, r in zip(firsts, rest, strict=True)]
 
     def _rest_batched(self, kv: DynamicCache, continuations: list[list[int]]) -> list[float]:
@@ -272,6 +279,7 @@ class HFPolicy:
         """
         batch, prompt_len = len(continuations), kv.get_seq_length()
         width = max(len(c) for c in continuations) - 1
+        self.stats.tokens_scored += sum(len(c) - 1 for c in continuations)
         inputs = torch.full((batch, width), self.pad_id, dtype=torch.long)
         targets = torch.zeros((batch, width), dtype=torch.long)
         real = torch.zeros((batch, width), dtype=torch.bool)
@@ -297,26 +305,41 @@ class HFPolicy:
     def _rest_packed(self, kv: DynamicCache, continuations: list[list[int]]) -> list[float]:
         """Candidates packed into ONE row on top of the prompt cache (tree attention).
 
-        Each candidate token sees the whole prompt and its own candidate's earlier tokens (a 4D
-        additive mask, which transformers passes to eager/sdpa attention as is), and gets the
-        position it would have right after the prompt. Same numbers as the batched layout, but
-        the prompt's K/V are not copied once per candidate: on CPU this is several times faster
-        (benchmarks/policy_speed.py).
+        The row holds the candidates' token trie: a prefix that several candidates share ("go to
+        countertop" before " 1", " 2", ...) is one run of positions, fed once (with
+        ``share_prefixes`` off, each candidate has its own copy, the layout before issue #17).
+        Each position sees the whole prompt and its own ancestors in the trie (a 4D additive
+        mask, which transformers passes to eager/sdpa attention as is) and gets the position it
+        would have right after the prompt, so every candidate's log-probabilities are those of
+        the batched layout; the prompt's K/V are not copied once per candidate either: on CPU
+        this is several times faster (benchmarks/policy_speed.py).
         """
         prompt_len = kv.get_seq_length()
-        owner, offset, inputs, targets = [], [], [], []
+        # Position of each fed prefix c[:j+1] (a trie node: its last token c[j] is fed there);
+        # the logits there score c[j+1]. Parents are created before children.
+        node_of: dict[tuple[int, ...], int] = {}
+        parent: list[int] = []
+        depth: list[int] = []
+        inputs: list[int] = []
+        reads: list[tuple[int, int, int]] = []  # (candidate, node, target token)
         for i, c in enumerate(continuations):
-            n = len(c) - 1
-            owner += [i] * n
-            offset += range(n)
-            inputs += c[:-1]
-            targets += c[1:]
-        owner_t, offset_t = torch.tensor(owner), torch.tensor(offset)
+            for j in range(len(c) - 1):
+                key = tuple(c[: j + 1]) if self.share_prefixes else (i, *c[: j + 1])
+                node = node_of.get(key)
+                if node is None:
+                    node = node_of[key] = len(inputs)
+                    parent.append(reads[-1][1] if j else -1)
+                    depth.append(j)
+                    inputs.append(c[j])
+                reads.append((i, node, c[j + 1]))
         total = len(inputs)
+        ancestry = torch.zeros((total, total), dtype=torch.bool)
+        for node, up in enumerate(parent):
+            if up >= 0:
+                ancestry[node] = ancestry[up]
+            ancestry[node, node] = True
         allowed = torch.ones((total, prompt_len + total), dtype=torch.bool)
-        allowed[:, prompt_len:] = (owner_t[:, None] == owner_t[None, :]) & (
-            offset_t[None, :] <= offset_t[:, None]
-        )
+        allowed[:, prompt_len:] = ancestry
         dtype = self.model.dtype
         mask = torch.zeros((1, 1, total, prompt_len + total), dtype=dtype)
         mask.masked_fill_(~allowed, torch.finfo(dtype).min)
@@ -325,17 +348,20 @@ class HFPolicy:
                 self.model(
                     input_ids=torch.tensor([inputs], device=self.device),
                     attention_mask=mask.to(self.device),
-                    position_ids=(prompt_len + offset_t).unsqueeze(0).to(self.device),
+                    position_ids=(prompt_len + torch.tensor(depth)).unsqueeze(0).to(self.device),
                     past_key_values=fork(kv),
                     use_cache=True,
                 )
                 .logits[0]
                 .float()
             )
-        target_t = torch.tensor(targets, device=self.device)
-        picked = logits.gather(-1, target_t.unsqueeze(-1)).squeeze(-1) - logits.logsumexp(-1)
+        self.stats.tokens_scored += total
+        owner_t, node_t, target_t = (
+            torch.tensor(column, device=self.device) for column in zip(*reads, strict=True)
+        )
+        picked = logits[node_t, target_t] - logits.logsumexp(-1)[node_t]
         sums = torch.zeros(len(continuations), dtype=picked.dtype, device=self.device)
-        sums.index_add_(0, owner_t.to(self.device), picked)
+        sums.index_add_(0, owner_t, picked)
         return sums.tolist()
 
     # -- prefill with reuse ------------------------------------------------------------------
