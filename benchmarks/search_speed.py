@@ -1,11 +1,23 @@
-"""Search cost on real ALFWorld with the default model: fast restore vs reset + replay.
+"""Search throughput on real ALFWorld with the default model: each speed lever, side by side.
 
-    ALFWORLD_DATA=... python benchmarks/search_speed.py [--tasks 2] [--preset paper]
+    ALFWORLD_DATA=... python benchmarks/search_speed.py [--tasks 8] [--max-moves 50]
+        [--modes today,memo,trie,all,replay] [--dtype auto] [--adapter DIR] [--out FILE.json]
 
-Runs the same MCTS twice per task (valid_train, in order), once on the engine's fast restore and
-once on an engine whose snapshots carry no fast-path payload, so every move around the tree is a
-reset + replay. The search is deterministic, so both runs must build the same tree (checked);
-the table shows seconds per task, env steps/s and policy calls/s for each, side by side.
+The same MCTS (the paper's budget: 3 simulations, lookahead 10, width 3) on a fixed stratified
+sample of valid_train games, once per mode, in one run:
+
+- ``today``: the path before issue #17 (no memo, each candidate's tokens fed apart);
+- ``memo``: prior and critic remembered per state within a tree (``search.memoise``);
+- ``trie``: candidates' shared token prefixes fed once (``HFPolicy.share_prefixes``);
+- ``all``: every lever on;
+- ``replay`` (optional): ``all`` on an engine whose snapshots have no fast path, so each move
+  around the tree is a reset + replay (issue #4's measurement of the engine's restore).
+
+The table: seconds, model calls, memo hits and tokens per task, whether each mode built the same
+trees as ``today`` (they must in float32), and the share of the machine the forwards used: the
+FLOPs they needed (2 x parameters x tokens, attention left out) per second against this
+machine's own matmul rate in the same dtype, measured in the same run. Each task starts with an
+empty prefix cache, so the modes see the same cold start.
 """
 
 from __future__ import annotations
@@ -13,6 +25,8 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import torch
 from rich.console import Console
@@ -20,11 +34,20 @@ from rich.table import Table
 
 from mctsep.cli.tables import print_table
 from mctsep.config import PolicyConfig, search_preset
+from mctsep.core.machine import describe
+from mctsep.core.sampling import stratified
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import Snapshot, Step, Task
 from mctsep.policy.backends.hf.policy import HFPolicy
-from mctsep.search.extract import preference_pairs, success_trajectories
 from mctsep.search.mcts import MCTS
+
+MODES = {  # name: (memoise, share_prefixes, fast restore)
+    "today": (False, False, True),
+    "memo": (True, False, True),
+    "trie": (False, True, True),
+    "all": (True, True, True),
+    "replay": (True, True, False),
+}
 
 
 class ReplayOnly:
@@ -53,63 +76,110 @@ class ReplayOnly:
         return self.env.expert()
 
 
+@dataclass
+class Totals:
+    seconds: float = 0.0
+    calls: int = 0
+    memo_hits: int = 0
+    tokens: int = 0  # prefilled + scored + generated: what the forwards processed
+    env_steps: int = 0
+    trees: list[str] = field(default_factory=list)
+
+
+def matmul_rate(dtype: torch.dtype, seconds: float = 1.0, n: int = 1024) -> float:
+    """FLOP/s of this machine's square matmuls in ``dtype`` (torch's threads as set)."""
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
+    torch.mm(a, b)
+    done, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        torch.mm(a, b)
+        done += 1
+    return 2 * n**3 * done / (time.perf_counter() - start)
+
+
+def run_mode(name: str, policy: HFPolicy, tasks: list[Task], cfg, console: Console) -> Totals:
+    memoise, share, fast = MODES[name]
+    policy.share_prefixes = share
+    mode_cfg = cfg.model_copy(update={"memoise": memoise})
+    totals = Totals()
+    for task in tasks:
+        engine = AlfworldEnv(max_steps=cfg.max_moves)
+        env = engine if fast else ReplayOnly(engine)
+        policy.reset_cache()
+        policy.stats.reset()
+        with console.status(f"{name}: {task.id}"):
+            start = time.perf_counter()
+            tree = MCTS(env, policy, mode_cfg).search(task)
+            totals.seconds += time.perf_counter() - start
+        s = policy.stats
+        totals.calls += s.calls
+        totals.memo_hits += s.memo_hits
+        totals.tokens += s.tokens_prefilled + s.tokens_scored + s.tokens_generated
+        totals.env_steps += int(tree.stats["env_steps"])
+        totals.trees.append(json.dumps(tree.to_json()["nodes"], sort_keys=True))
+        console.print(f"{name}: {task.id} {time.perf_counter() - start:.0f} s, "
+                      f"{len(tree.nodes)} nodes", highlight=False)
+    return totals
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", type=int, default=2)
+    parser.add_argument("--tasks", type=int, default=8)
     parser.add_argument("--split", default="valid_train")
     parser.add_argument("--preset", default="paper")
-    parser.add_argument("--max-steps", type=int, default=None, help="moves per episode")
+    parser.add_argument("--max-moves", type=int, default=50, help="moves per episode")
+    parser.add_argument("--modes", default="today,memo,trie,all")
+    parser.add_argument("--dtype", default="auto", choices=["auto", "float32", "bfloat16"])
+    parser.add_argument("--adapter", default=None, help="LoRA adapter on the default model")
+    parser.add_argument("--out", type=Path, default=None, help="write the figures as JSON")
     args = parser.parse_args()
-    overrides = {} if args.max_steps is None else {"max_steps": args.max_steps}
-    cfg = search_preset(args.preset, **overrides)
+    modes = args.modes.split(",")
+    unknown = [m for m in modes if m not in MODES]
+    if unknown or "today" not in modes:
+        parser.error(f"--modes: {unknown or 'today is required'} (known: {', '.join(MODES)})")
+    cfg = search_preset(args.preset, max_moves=args.max_moves)
     console = Console()
     with console.status("loading the default model"):
-        policy = HFPolicy.from_config(PolicyConfig())
-    tasks = AlfworldTasks().tasks(args.split)[: args.tasks]
-    rows = {}
-    for mode in ("restore", "replay"):
-        totals = {"seconds": 0.0, "env_steps": 0, "policy_calls": 0, "hard_resets": 0,
-                  "B": 0, "P": 0}
-        trees = []
-        for task in tasks:
-            engine = AlfworldEnv(max_steps=cfg.max_steps)
-            env = engine if mode == "restore" else ReplayOnly(engine)
-            policy.reset_cache()
-            with console.status(f"{mode}: {task.id}"):
-                start = time.perf_counter()
-                tree = MCTS(env, policy, cfg).search(task)
-                totals["seconds"] += time.perf_counter() - start
-            totals["env_steps"] += int(tree.stats["env_steps"])
-            totals["policy_calls"] += int(tree.stats["policy_calls"])
-            totals["hard_resets"] += engine.hard_resets
-            totals["B"] += len(success_trajectories(tree))
-            totals["P"] += len(preference_pairs(tree, cfg.pair_margin))
-            trees.append(json.dumps(tree.to_json()["nodes"]))
-        rows[mode] = (totals, trees)
-    same = rows["restore"][1] == rows["replay"][1]
+        policy = HFPolicy.from_config(PolicyConfig(dtype=args.dtype, adapter=args.adapter))
+    dtype = policy.model.dtype
+    params = sum(p.numel() for n, p in policy.model.named_parameters() if "embed" not in n)
+    tasks = stratified(AlfworldTasks().tasks(args.split), args.tasks, "search_speed")
+    rate = matmul_rate(dtype)
+    found = {name: run_mode(name, policy, tasks, cfg, console) for name in modes}
 
-    table = Table(title=f"MCTS ({args.preset}) on {len(tasks)} {args.split} games, SmolLM2-135M, "
-                        f"{torch.get_num_threads()} torch threads")
-    table.add_column("measure")
-    for mode in rows:
-        table.add_column(mode, justify="right")
-    table.add_column("replay / restore", justify="right")
     n = len(tasks)
+    table = Table(title=f"MCTS ({args.preset}, {args.max_moves} moves) on {n} {args.split} "
+                        f"games, SmolLM2-135M in {policy.dtype}, {torch.get_num_threads()} "
+                        "torch threads")
+    table.add_column("measure")
+    for name in found:
+        table.add_column(name, justify="right")
+    base = found["today"]
 
-    def add(name: str, f, fmt: str = "{:.1f}", ratio: bool = True) -> None:
-        a, b = f(rows["restore"][0]), f(rows["replay"][0])
-        table.add_row(name, fmt.format(a), fmt.format(b), f"{b / a:.1f}x" if ratio and a else "")
+    def same(t: Totals) -> str:
+        return f"{sum(a == b for a, b in zip(t.trees, base.trees, strict=True))}/{n}"
 
-    add("seconds / task", lambda t: t["seconds"] / n)
-    add("env steps / s", lambda t: t["env_steps"] / t["seconds"])
-    add("policy calls / s", lambda t: t["policy_calls"] / t["seconds"])
-    add("env steps / task", lambda t: t["env_steps"] / n, "{:.0f}", ratio=False)
-    add("policy calls / task", lambda t: t["policy_calls"] / n, "{:.0f}", ratio=False)
-    add("engine resets (hard) / task", lambda t: t["hard_resets"] / n, "{:.0f}")
-    add("|B| / task", lambda t: t["B"] / n, ratio=False)
-    add("|P| / task", lambda t: t["P"] / n, ratio=False)
+    rows = {
+        "seconds / task": lambda t: f"{t.seconds / n:.1f}",
+        "speed-up vs today": lambda t: f"{base.seconds / t.seconds:.2f}x",
+        "model calls / task": lambda t: f"{t.calls / n:.0f}",
+        "memo hits / task": lambda t: f"{t.memo_hits / n:.0f}",
+        "tokens / task": lambda t: f"{t.tokens / n:.0f}",
+        "tokens / model call": lambda t: f"{t.tokens / max(t.calls, 1):.0f}",
+        "env steps / task": lambda t: f"{t.env_steps / n:.0f}",
+        "trees equal to today's": same,
+        "share of matmul rate": lambda t: f"{2 * params * t.tokens / t.seconds / rate:.1%}",
+    }
+    for label, cell in rows.items():
+        table.add_row(label, *(cell(t) for t in found.values()))
     print_table(console, table, machine=True)
-    console.print(f"identical trees in both modes: {'yes' if same else 'NO'}")
+    console.print(f"matmul rate in {policy.dtype}: {rate / 1e9:.1f} GFLOP/s; "
+                  f"{params / 1e6:.0f}M non-embedding parameters", highlight=False)
+    if args.out:
+        args.out.write_text(json.dumps({
+            "machine": describe(), "dtype": policy.dtype, "tasks": [t.id for t in tasks],
+            "max_moves": args.max_moves, "matmul_flops": rate, "params": params,
+            "modes": {k: {**vars(v), "trees": None} for k, v in found.items()}}, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ def naive_scores(policy: HFPolicy, state, candidates) -> list[float]:
         with torch.no_grad():
             logp = policy.model(ids, use_cache=False).logits[0].float().log_softmax(-1)
         total = sum(float(logp[len(prompt) - 1 + j, t]) for j, t in enumerate(cont))
-        out.append(total / len(cont))
+        out.append(total if policy.action_score == "sum" else total / len(cont))
     return out
 
 
@@ -55,7 +55,8 @@ def test_sum_scoring_is_the_actions_log_probability(tiny_model, tiny_tokenizer):
     state = states()[1]
     lengths = [len(policy.renderer.continuation_ids(c)) for c in CANDIDATES]
     assert len(set(lengths)) > 1  # the two scores differ only where lengths do
-    mean = naive_scores(policy, state, CANDIDATES)
+    mean = naive_scores(HFPolicy(tiny_model, tiny_tokenizer, action_score="mean"), state,
+                        CANDIDATES)
     summed = [m * n for m, n in zip(mean, lengths, strict=True)]
     assert policy.scores(state, CANDIDATES) == pytest.approx(summed, abs=1e-3)
     assert policy.prior(state, CANDIDATES) == pytest.approx(softmax(summed), abs=1e-4)
@@ -225,7 +226,7 @@ def test_shared_prefixes_are_fed_once_with_equal_scores(tiny_model, tiny_tokeniz
     apart.share_prefixes = False
     for state in states():
         got, want = shared.scores(state, CANDIDATES), apart.scores(state, CANDIDATES)
-        assert got == pytest.approx(want, abs=1e-5)
-        assert got == pytest.approx(naive_scores(shared, state, CANDIDATES), abs=1e-5)
+        assert got == pytest.approx(want, rel=1e-6, abs=1e-5)  # float32 rounding of ~50
+        assert got == pytest.approx(naive_scores(shared, state, CANDIDATES), abs=1e-4)
     # "go to ..." and "... drawer 1" are fed once: fewer scored tokens than one copy each
     assert 0 < shared.stats.tokens_scored < apart.stats.tokens_scored

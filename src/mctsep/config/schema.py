@@ -83,11 +83,11 @@ class PolicyConfig(Section):
         "List the admissible actions in each turn, as the paper's prompt does."))
     max_new_tokens: int = Field(32, ge=1, description=(
         "Free-form generation (WebShop search queries) stops here at the latest."))
-    action_score: Literal["mean", "sum"] = Field("mean", description=(
-        "pi(a|s) is the softmax over candidates of this score of each action's tokens: 'mean' "
-        "(length-normalised log-probability; ours, the default until benchmarks/"
-        "prior_scoring.py decides) or 'sum' (the model's conditional log-probability of the "
-        "action, what SFT and DPO optimise)."))
+    action_score: Literal["mean", "sum"] = Field("sum", description=(
+        "pi(a|s) is the softmax over candidates of this score of each action's tokens: 'sum' "
+        "(the model's conditional log-probability of the action: the paper's pi(a|s), and what "
+        "SFT and DPO optimise) or 'mean' (length-normalised; ours until 2026-12-17). "
+        "benchmarks/prior_scoring.py measured both on 300 valid_seen states: docs/algorithm.md."))
     critic_model: str | None = Field(None, description=(
         "A separate critic model folder; None: the policy answers the critic question."))
     critic_question: str = Field(
