@@ -14,7 +14,8 @@ sample of valid_train games, once per mode, in one run:
   around the tree is a reset + replay (issue #4's measurement of the engine's restore).
 
 The table: seconds, model calls, memo hits and tokens per task, whether each mode built the same
-trees as ``today`` (they must in float32), and the share of the machine the forwards used: the
+trees as ``today`` (the same nodes, visits, values and moves, priors to 5 decimals; they must in
+float32), and the share of the machine the forwards used: the
 FLOPs they needed (2 x parameters x tokens, attention left out) per second against this
 machine's own matmul rate in the same dtype, measured in the same run. Each task starts with an
 empty prefix cache, so the modes see the same cold start.
@@ -86,6 +87,17 @@ class Totals:
     trees: list[str] = field(default_factory=list)
 
 
+def decisions(tree) -> str:
+    """The tree's shape, visits, values and moves, priors and critic answers to 5 decimals: what
+    the search decided. Float32 sums in another order (the trie) differ in the 7th digit."""
+    nodes = tree.to_json()["nodes"]
+    for node in nodes:
+        node["prior"] = round(node["prior"], 5)
+        if node.get("critic") is not None:
+            node["critic"] = round(node["critic"], 5)
+    return json.dumps({"nodes": nodes, "moves": tree.moves}, sort_keys=True)
+
+
 def matmul_rate(dtype: torch.dtype, seconds: float = 1.0, n: int = 1024) -> float:
     """FLOP/s of this machine's square matmuls in ``dtype`` (torch's threads as set)."""
     a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
@@ -116,7 +128,7 @@ def run_mode(name: str, policy: HFPolicy, tasks: list[Task], cfg, console: Conso
         totals.memo_hits += s.memo_hits
         totals.tokens += s.tokens_prefilled + s.tokens_scored + s.tokens_generated
         totals.env_steps += int(tree.stats["env_steps"])
-        totals.trees.append(json.dumps(tree.to_json()["nodes"], sort_keys=True))
+        totals.trees.append(decisions(tree))
         console.print(f"{name}: {task.id} {time.perf_counter() - start:.0f} s, "
                       f"{len(tree.nodes)} nodes", highlight=False)
     return totals

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# Copy what a later session needs to resume runs/pair_rule, and what the README's figures are read
+# Copy what a later session needs to resume a run folder (default runs/pair_rule_fp32 into run_fp32/), and what the README's figures are read
 # from, into this folder (small files; trees and rows gzipped). Restore with restore.sh.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-run="${1:-$here/../../runs/pair_rule}"
-dst="$here/run"
+run="${1:-$here/../../runs/pair_rule_fp32}"
+dst="${2:-$here/run_fp32}"
 mkdir -p "$dst"
 cp "$run/config.yaml" "$run/settings.json" "$dst/"
 for it in "$run"/iter_*; do
