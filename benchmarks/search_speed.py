@@ -9,12 +9,14 @@ sample of valid_train games, once per mode, in one run:
 - ``today``: the path before issue #17 (no memo, each candidate's tokens fed apart);
 - ``memo``: prior and critic remembered per state within a tree (``search.memoise``);
 - ``trie``: candidates' shared token prefixes fed once (``HFPolicy.share_prefixes``);
-- ``all``: every lever on;
+- ``all``: memo and trie on, one tree at a time;
+- ``lockstep``: ``all`` with ``--batch`` trees advanced together, their questions answered in one
+  call per round (``search.lockstep``; ``parallel.batch_tasks``);
 - ``replay`` (optional): ``all`` on an engine whose snapshots have no fast path, so each move
   around the tree is a reset + replay (issue #4's measurement of the engine's restore).
 
 The table: seconds, model calls, memo hits and tokens per task, whether each mode built the same
-trees as ``today`` (the same nodes, visits, values and moves, priors to 5 decimals; they must in
+trees as ``today`` (``Tree.decisions``: the same nodes, visits, values and moves; they must in
 float32), and the share of the machine the forwards used: the
 FLOPs they needed (2 x parameters x tokens, attention left out) per second against this
 machine's own matmul rate in the same dtype, measured in the same run. Each task starts with an
@@ -40,14 +42,16 @@ from mctsep.core.sampling import stratified
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import Snapshot, Step, Task
 from mctsep.policy.backends.hf.policy import HFPolicy
+from mctsep.search.lockstep import search_lockstep
 from mctsep.search.mcts import MCTS
 
-MODES = {  # name: (memoise, share_prefixes, fast restore)
-    "today": (False, False, True),
-    "memo": (True, False, True),
-    "trie": (False, True, True),
-    "all": (True, True, True),
-    "replay": (True, True, False),
+MODES = {  # name: (memoise, share_prefixes, fast restore, trees in lockstep)
+    "today": (False, False, True, False),
+    "memo": (True, False, True, False),
+    "trie": (False, True, True, False),
+    "all": (True, True, True, False),
+    "lockstep": (True, True, True, True),
+    "replay": (True, True, False, False),
 }
 
 
@@ -87,17 +91,6 @@ class Totals:
     trees: list[str] = field(default_factory=list)
 
 
-def decisions(tree) -> str:
-    """The tree's shape, visits, values and moves, priors and critic answers to 5 decimals: what
-    the search decided. Float32 sums in another order (the trie) differ in the 7th digit."""
-    nodes = tree.to_json()["nodes"]
-    for node in nodes:
-        node["prior"] = round(node["prior"], 5)
-        if node.get("critic") is not None:
-            node["critic"] = round(node["critic"], 5)
-    return json.dumps({"nodes": nodes, "moves": tree.moves}, sort_keys=True)
-
-
 def matmul_rate(dtype: torch.dtype, seconds: float = 1.0, n: int = 1024) -> float:
     """FLOP/s of this machine's square matmuls in ``dtype`` (torch's threads as set)."""
     a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
@@ -109,10 +102,35 @@ def matmul_rate(dtype: torch.dtype, seconds: float = 1.0, n: int = 1024) -> floa
     return 2 * n**3 * done / (time.perf_counter() - start)
 
 
-def run_mode(name: str, policy: HFPolicy, tasks: list[Task], cfg, console: Console) -> Totals:
-    memoise, share, fast = MODES[name]
-    policy.share_prefixes = share
+def run_lockstep(policy: HFPolicy, tasks: list[Task], cfg, batch: int, console: Console) -> Totals:
+    policy.share_prefixes = True
+    policy.reset_cache()
+    policy.stats.reset()
+    slots = [MCTS(AlfworldEnv(max_steps=cfg.max_moves), policy, cfg) for _ in range(batch)]
+    trees = {}
+
+    def deliver(task: Task, tree) -> None:
+        trees[task.id] = tree
+        console.print(f"lockstep: {task.id} done, {len(tree.nodes)} nodes", highlight=False)
+
+    start = time.perf_counter()
+    with console.status(f"lockstep: {len(tasks)} tasks, {batch} at once"):
+        search_lockstep(slots, tasks, policy, deliver)
+    s = policy.stats
+    return Totals(time.perf_counter() - start, s.calls, s.memo_hits,
+                  s.tokens_prefilled + s.tokens_scored + s.tokens_generated,
+                  sum(int(trees[t.id].stats["env_steps"]) for t in tasks),
+                  [trees[t.id].decisions() for t in tasks])
+
+
+def run_mode(
+    name: str, policy: HFPolicy, tasks: list[Task], cfg, batch: int, console: Console
+) -> Totals:
+    memoise, share, fast, lockstep = MODES[name]
     mode_cfg = cfg.model_copy(update={"memoise": memoise})
+    if lockstep:
+        return run_lockstep(policy, tasks, mode_cfg, batch, console)
+    policy.share_prefixes = share
     totals = Totals()
     for task in tasks:
         engine = AlfworldEnv(max_steps=cfg.max_moves)
@@ -128,7 +146,7 @@ def run_mode(name: str, policy: HFPolicy, tasks: list[Task], cfg, console: Conso
         totals.memo_hits += s.memo_hits
         totals.tokens += s.tokens_prefilled + s.tokens_scored + s.tokens_generated
         totals.env_steps += int(tree.stats["env_steps"])
-        totals.trees.append(decisions(tree))
+        totals.trees.append(tree.decisions())
         console.print(f"{name}: {task.id} {time.perf_counter() - start:.0f} s, "
                       f"{len(tree.nodes)} nodes", highlight=False)
     return totals
@@ -140,7 +158,8 @@ def main() -> None:
     parser.add_argument("--split", default="valid_train")
     parser.add_argument("--preset", default="paper")
     parser.add_argument("--max-moves", type=int, default=50, help="moves per episode")
-    parser.add_argument("--modes", default="today,memo,trie,all")
+    parser.add_argument("--modes", default="today,memo,trie,all,lockstep")
+    parser.add_argument("--batch", type=int, default=8, help="trees at once in 'lockstep'")
     parser.add_argument("--dtype", default="auto", choices=["auto", "float32", "bfloat16"])
     parser.add_argument("--adapter", default=None, help="LoRA adapter on the default model")
     parser.add_argument("--out", type=Path, default=None, help="write the figures as JSON")
@@ -157,7 +176,7 @@ def main() -> None:
     params = sum(p.numel() for n, p in policy.model.named_parameters() if "embed" not in n)
     tasks = stratified(AlfworldTasks().tasks(args.split), args.tasks, "search_speed")
     rate = matmul_rate(dtype)
-    found = {name: run_mode(name, policy, tasks, cfg, console) for name in modes}
+    found = {name: run_mode(name, policy, tasks, cfg, args.batch, console) for name in modes}
 
     n = len(tasks)
     table = Table(title=f"MCTS ({args.preset}, {args.max_moves} moves) on {n} {args.split} "

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from mctsep.cli.app import main
+from mctsep.search.tree import Tree
 
 
 def test_stratified_sample_spreads_the_tasks_over_types(base_model: Path, tmp_path: Path) -> None:
@@ -27,3 +28,21 @@ def test_bad_sample_and_dtype_are_one_line_errors(base_model: Path, tmp_path: Pa
     err = capsys.readouterr().err
     assert "bad config key 'policy.dtype'" in err and "'float16'" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_batch_tasks_writes_the_trees_and_rows_of_a_one_by_one_search(
+    base_model: Path, tmp_path: Path
+) -> None:
+    common = ["search", "--env", "generated", "--split", "train", "--tasks", "3", "--preset",
+              "tiny", "--set", "search.max_moves=3", "--set", "search.prior_temperature=5",
+              "--model", str(base_model), "--dtype", "float32"]
+    assert main([*common, "--out", str(tmp_path / "one")]) == 0
+    assert main([*common, "--batch-tasks", "3", "--out", str(tmp_path / "three")]) == 0
+
+    def trees(out: Path) -> dict[str, str]:
+        # the trees share one prompt cache in lockstep: priors agree to float32 rounding
+        return {p.name: Tree.load(p).decisions() for p in sorted((out / "trees").iterdir())}
+
+    assert trees(tmp_path / "three") == trees(tmp_path / "one") != {}
+    for rows in ("sft.jsonl", "dpo.jsonl"):
+        assert (tmp_path / "three" / rows).read_text() == (tmp_path / "one" / rows).read_text()

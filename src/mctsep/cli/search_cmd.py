@@ -46,6 +46,9 @@ def search(
     workers: int | None = typer.Option(
         None, min=1, help="Ray workers searching at once (1: no Ray)."
     ),
+    batch_tasks: int | None = typer.Option(
+        None, min=1, help="Trees searched in lockstep, their model calls batched (this process)."
+    ),
     force: bool = typer.Option(False, "--force", help="Empty --out first and start over."),
 ) -> None:
     """Run MCTS on tasks and write trees, B (sft.jsonl) and P (dpo.jsonl).
@@ -65,6 +68,7 @@ def search(
     cfg = build_config(config, preset, sets, env=env, flags={
         "env.data_path": data, "policy.model": model, "policy.adapter": adapter,
         "policy.dtype": dtype, "search.seed": seed, "parallel.workers": workers,
+        "parallel.batch_tasks": batch_tasks,
     })
     name = cfg.env.name
     split = split or registry.get(name).train_split

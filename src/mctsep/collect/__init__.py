@@ -62,5 +62,9 @@ def make_searcher(
     from mctsep.envs.registry import make_env
     from mctsep.policy.factory import make_policy
 
-    game = engine if engine is not None else make_env(env.name, max_steps=env.max_steps)
-    return InProcessSearcher(game, (build_policy or make_policy)(policy), search)
+    def new_game() -> Env:
+        return make_env(env.name, max_steps=env.max_steps)
+
+    game = engine if engine is not None else new_game()
+    return InProcessSearcher(game, (build_policy or make_policy)(policy), search,
+                             parallel.batch_tasks, new_game)

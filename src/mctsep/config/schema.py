@@ -250,6 +250,10 @@ class ParallelConfig(Section):
         "Torch threads per worker (None: the machine's cores split evenly)."))
     gpus_per_worker: float = Field(0.0, ge=0, description=(
         "GPUs reserved per worker: 1 = one policy per GPU; 0.5 = two workers share one."))
+    batch_tasks: int = Field(1, ge=1, description=(
+        "Trees searched in lockstep in this process, their model questions answered in one "
+        "batched call per round (search/lockstep.py): same trees, fewer forwards; pays most on "
+        "a GPU. With Ray workers (workers > 1) each worker still searches one tree at a time."))
 
     @property
     def distributed(self) -> bool:

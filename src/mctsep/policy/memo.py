@@ -6,8 +6,9 @@ the same question again, and the answer cannot differ: the policy is a function 
 rollout steps are such repeats (a new rollout from a child retraces its parent's), so the search
 asks the model only the first time and only steps the engine after (issue #17).
 
-Plain Python over the ``Policy`` protocol: any backend is memoised the same way. The memo lives as
-long as the wrapper; ``search.mcts`` makes one per tree, which bounds it by the tree's states.
+Plain Python over the ``Policy`` protocol: any backend is memoised the same way. ``Memo`` is the
+store (``search.mcts`` keeps one per tree, which bounds it by the tree's states); ``MemoPolicy``
+puts it in front of a policy for callers that want a policy back.
 """
 
 from __future__ import annotations
@@ -18,6 +19,37 @@ from mctsep.core.state import State
 from mctsep.policy.base import Policy, PolicyStats, greedy
 
 
+class Memo:
+    """Priors per (state, candidates) and critic answers per state; hits count in ``stats``."""
+
+    def __init__(self, stats: PolicyStats | None = None) -> None:
+        self.stats = stats if stats is not None else PolicyStats()
+        self._priors: dict[tuple[State, tuple[str, ...]], list[float]] = {}
+        self._critic: dict[State, float] = {}
+
+    def prior(self, state: State, candidates: Sequence[str]) -> list[float] | None:
+        found = self._priors.get((state, tuple(candidates)))
+        if found is not None:
+            self.stats.memo_hits += 1
+            return list(found)
+        return None
+
+    def keep_prior(self, state: State, candidates: Sequence[str], probs: Sequence[float]) -> None:
+        self._priors[(state, tuple(candidates))] = list(probs)
+
+    def critic(self, state: State) -> float | None:
+        found = self._critic.get(state)
+        if found is not None:
+            self.stats.memo_hits += 1
+        return found
+
+    def keep_critic(self, state: State, value: float) -> None:
+        self._critic[state] = float(value)
+
+    def __len__(self) -> int:
+        return len(self._priors) + len(self._critic)
+
+
 class MemoPolicy:
     """``policy`` with its prior and critic remembered per (state, candidates); ``act`` is the
     argmax of the remembered prior, as :class:`Policy` defines it. Hits count in
@@ -26,28 +58,24 @@ class MemoPolicy:
     def __init__(self, policy: Policy) -> None:
         self.policy = policy
         self.stats: PolicyStats = getattr(policy, "stats", None) or PolicyStats()
-        self._priors: dict[tuple[State, tuple[str, ...]], list[float]] = {}
-        self._critic: dict[State, float] = {}
+        self.memo = Memo(self.stats)
 
     def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
-        key = (state, tuple(candidates))
-        found = self._priors.get(key)
+        found = self.memo.prior(state, candidates)
         if found is None:
-            found = self._priors[key] = list(self.policy.prior(state, candidates))
-        else:
-            self.stats.memo_hits += 1
-        return list(found)
+            found = list(self.policy.prior(state, candidates))
+            self.memo.keep_prior(state, candidates, found)
+        return found
 
     def act(self, state: State, candidates: Sequence[str]) -> str:
         return greedy(self.prior(state, candidates), candidates)
 
     def critic(self, state: State) -> float:
-        found = self._critic.get(state)
+        found = self.memo.critic(state)
         if found is None:
-            found = self._critic[state] = float(self.policy.critic(state))
-        else:
-            self.stats.memo_hits += 1
+            found = float(self.policy.critic(state))
+            self.memo.keep_critic(state, found)
         return found
 
     def __len__(self) -> int:
-        return len(self._priors) + len(self._critic)
+        return len(self.memo)

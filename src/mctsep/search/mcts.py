@@ -9,6 +9,12 @@ tree, from the episode's first state, is what B and P are mined from (``search.e
 
 Only the ``Env`` and ``Policy`` protocols are used. Every node keeps an environment snapshot, so
 moving around the tree is a restore, never a new engine or a replay.
+
+The search is written as a generator (``MCTS.steps``) that yields each question for the model (an
+``Ask``) and is sent the answer: ``MCTS.search`` answers them one by one with its policy
+(``drive``), while ``search.lockstep`` advances several trees together and answers all their
+pending questions in one batched call. Either way a tree sees the same answers in the same order,
+so it is the same tree.
 """
 
 from __future__ import annotations
@@ -16,12 +22,15 @@ from __future__ import annotations
 import math
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
 
 from mctsep.config import SearchConfig
+from mctsep.core.state import State
 from mctsep.envs.base import Env, Task
-from mctsep.policy.base import Policy
-from mctsep.policy.memo import MemoPolicy
+from mctsep.policy.base import Policy, greedy
+from mctsep.policy.memo import Memo
 from mctsep.search.tree import ROOT, Node, Rollout, Tree
 
 # --- the pure parts: selection score, child choice, backup ---------------------------------
@@ -87,6 +96,41 @@ def backup(
         g *= gamma
 
 
+# --- questions for the model ------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Ask:
+    """One question the search puts to the policy: the prior over ``candidates``, the greedy
+    action among them, or the self-critic's P(yes) (no candidates)."""
+
+    kind: Literal["prior", "act", "critic"]
+    state: State
+    candidates: tuple[str, ...] = ()
+
+
+# A search in progress: yields questions, is sent their answers, returns the finished tree.
+Steps = Generator[Ask, Any, Tree]
+
+
+def answer(policy: Policy, ask: Ask) -> Any:
+    if ask.kind == "prior":
+        return list(policy.prior(ask.state, ask.candidates))
+    if ask.kind == "act":
+        return policy.act(ask.state, ask.candidates)
+    return float(policy.critic(ask.state))
+
+
+def drive(steps: Steps, policy: Policy) -> Tree:
+    """Run a search to its end, answering each question with ``policy`` as it comes."""
+    try:
+        ask = next(steps)
+        while True:
+            ask = steps.send(answer(policy, ask))
+    except StopIteration as finished:
+        return finished.value
+
+
 # --- the search -----------------------------------------------------------------------------
 
 
@@ -101,20 +145,26 @@ class MCTS:
         on_move: Callable[[Tree, int], None] | None = None,
     ) -> None:
         self.env = env
-        self.base_policy = policy  # self.policy: this, memoised per tree (search.memoise)
-        self.policy: Policy = policy
+        self.policy = policy
         self.cfg = config
         self.on_move = on_move
         self._at: int | None = None  # which node's state the environment is in, if any
         self._rng = random.Random(config.seed)
         self.env_steps = 0
         self.policy_calls = 0
+        self._memo: Memo | None = None
 
     def search(self, task: Task) -> Tree:
+        """The whole search of ``task``, each question answered by this search's policy."""
+        return drive(self.steps(task), self.policy)
+
+    def steps(self, task: Task) -> Steps:
+        """The search of ``task`` as a generator of questions (module docstring)."""
         start = time.perf_counter()
         steps0, calls0 = self.env_steps, self.policy_calls
         self._rng = random.Random(f"{self.cfg.seed}:{task.id}")
-        self.policy = MemoPolicy(self.base_policy) if self.cfg.memoise else self.base_policy
+        # the memo's states belong to this tree; hits count in the policy's stats
+        self._memo = Memo(getattr(self.policy, "stats", None)) if self.cfg.memoise else None
         observation = self.env.reset(task)
         tree = Tree.new(task, observation, self._candidates())
         tree.snapshots[ROOT] = self.env.snapshot()
@@ -124,7 +174,7 @@ class MCTS:
             if tree.nodes[move_root].terminal:
                 break
             for _ in range(self.cfg.simulations):
-                self._simulate(tree, move_root)
+                yield from self._simulate(tree, move_root)
             nxt = best_move(tree, move_root)
             if nxt is None:
                 break
@@ -145,12 +195,12 @@ class MCTS:
             "critic_rejected": sum(n.critic is not None and n.critic <= tau for n in tree.nodes),
         }
         tree.snapshots.clear()  # engine state is only valid for this run
-        self.policy = self.base_policy  # the memo's states belong to this tree
+        self._memo = None
         return tree
 
     # -- one simulation ----------------------------------------------------------------------
 
-    def _simulate(self, tree: Tree, move_root: int) -> None:
+    def _simulate(self, tree: Tree, move_root: int) -> Generator[Ask, Any, None]:
         path = [move_root]
         index = move_root
         while True:
@@ -158,8 +208,8 @@ class MCTS:
             if node.terminal:
                 break
             if not node.expanded:
-                if index == move_root or self._worth_expanding(tree, index):
-                    self._expand(tree, index)
+                if index == move_root or (yield from self._worth_expanding(tree, index)):
+                    yield from self._expand(tree, index)
                 if not node.children:
                     break  # rejected by the critic, or nothing to expand: evaluate here
             index = select_child(tree, index, self.cfg.c_puct, self.cfg.puct_form)
@@ -174,27 +224,52 @@ class MCTS:
         if leaf.terminal:
             value = outcome = leaf.progress
         else:
-            value, outcome = self._rollout(tree, index, horizon - leaf.depth)
+            value, outcome = yield from self._rollout(tree, index, horizon - leaf.depth)
         backup(tree, path, value, self.cfg.gamma, outcome, horizon)
 
-    def _worth_expanding(self, tree: Tree, index: int) -> bool:
+    def _worth_expanding(self, tree: Tree, index: int) -> Generator[Ask, Any, bool]:
         """The self-critic gate: expand s only if critic(s) > tau (asked once per node)."""
         if not self.cfg.use_critic:
             return True
         node = tree.nodes[index]
         if node.critic is None:
-            node.critic = float(self.policy.critic(tree.state(index)))
+            node.critic = yield from self._ask_critic(tree.state(index))
             self.policy_calls += 1
         return node.critic > self.cfg.critic_threshold
 
-    def _expand(self, tree: Tree, index: int) -> None:
+    # -- the questions, through the memo (search.memoise) ---------------------------------------
+
+    def _ask_prior(self, state: State, candidates: Sequence[str]) -> Generator[Ask, Any, list]:
+        found = self._memo.prior(state, candidates) if self._memo is not None else None
+        if found is None:
+            found = yield Ask("prior", state, tuple(candidates))
+            if self._memo is not None:
+                self._memo.keep_prior(state, candidates, found)
+        return found
+
+    def _ask_act(self, state: State, candidates: Sequence[str]) -> Generator[Ask, Any, str]:
+        """The greedy action: the argmax of the (remembered) prior under the memo, else the
+        policy's own ``act``."""
+        if self._memo is not None:
+            return greedy((yield from self._ask_prior(state, candidates)), candidates)
+        return (yield Ask("act", state, tuple(candidates)))
+
+    def _ask_critic(self, state: State) -> Generator[Ask, Any, float]:
+        found = self._memo.critic(state) if self._memo is not None else None
+        if found is None:
+            found = float((yield Ask("critic", state)))
+            if self._memo is not None:
+                self._memo.keep_critic(state, found)
+        return found
+
+    def _expand(self, tree: Tree, index: int) -> Generator[Ask, Any, None]:
         node = tree.nodes[index]
         node.expanded = True
         candidates = node.candidates
         if not candidates:
             node.terminal = True  # a dead end: nothing can be done here
             return
-        probs = list(self.policy.prior(tree.state(index), candidates))
+        probs = list((yield from self._ask_prior(tree.state(index), candidates)))
         self.policy_calls += 1
         chosen = self._choose(probs)
         tempered = [p ** (1.0 / self.cfg.prior_temperature) for p in probs]
@@ -241,7 +316,9 @@ class MCTS:
             self.env.restore(tree.snapshots[index])
             self._at = index
 
-    def _rollout(self, tree: Tree, index: int, budget: int) -> tuple[float, float]:
+    def _rollout(
+        self, tree: Tree, index: int, budget: int
+    ) -> Generator[Ask, Any, tuple[float, float]]:
         """Greedy simulation from ``index``: (gamma^k * r_o, r_o) of the state it ends in.
 
         The policy is greedy and the environment deterministic, so a second rollout from the
@@ -259,7 +336,7 @@ class MCTS:
         offered: list[list[str]] = []
         reward, won, done = node.progress, False, False
         for _ in range(budget):
-            action = self.policy.act(state, candidates)
+            action = yield from self._ask_act(state, candidates)
             self.policy_calls += 1
             offered.append(candidates)
             step = self.env.step(action)

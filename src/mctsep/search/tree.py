@@ -7,6 +7,7 @@ environment snapshot of a node lives beside the tree (``Tree.snapshots``), never
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -142,6 +143,17 @@ class Tree:
             "stats": self.stats,
             "nodes": [_node_json(n) for n in self.nodes],
         }
+
+    def decisions(self) -> str:
+        """What the search decided, comparable across runs: the nodes (shape, actions, visits,
+        values, rollouts), whether the critic was asked, and the moves; the model's answers
+        themselves (priors, critic values) are left out, since float32 forwards of another
+        layout or batch differ in their last digits, and only what they decided is compared."""
+        nodes = [_node_json(n) for n in self.nodes]
+        for node in nodes:
+            node.pop("prior")
+            node["critic"] = node["critic"] is not None
+        return json.dumps({"nodes": nodes, "moves": self.moves}, sort_keys=True)
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> Tree:
