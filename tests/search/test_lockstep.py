@@ -85,5 +85,13 @@ def test_lockstep_on_real_games_with_a_tiny_model(base_model):
     def make_env():
         return AlfworldEnv(max_steps=cfg.max_moves)
 
-    alone = _alone(make_env, policy, cfg, tasks)
-    assert _together(make_env, policy, cfg, tasks, k=3) == alone
+    mcts = MCTS(make_env(), policy, cfg)
+    alone = {t.id: mcts.search(t).decisions() for t in tasks}
+    forwards_alone = policy.stats.forwards
+    policy.reset_cache()
+    together: dict[str, str] = {}
+    slots = [MCTS(make_env(), policy, cfg) for _ in range(3)]
+    search_lockstep(slots, tasks, policy, lambda t, tree: together.update({t.id: tree.decisions()}))
+    # batched forwards round in the last digits: what the searches decided is compared
+    assert together == alone
+    assert policy.stats.forwards - forwards_alone < forwards_alone

@@ -33,6 +33,13 @@ from transformers import DynamicCache, GenerationConfig, PreTrainedModel, PreTra
 
 from mctsep.config import PolicyConfig
 from mctsep.core.state import State
+from mctsep.policy.backends.hf.batched import (
+    Prompt,
+    candidate_trie,
+    forward_many,
+    trie_rest,
+    trie_sums,
+)
 from mctsep.policy.backends.hf.cache import PrefixCache, fork, supports_prefix_reuse
 from mctsep.policy.base import PolicyStats, greedy
 from mctsep.policy.prompts import CRITIC_QUESTION, SYSTEM_PROMPT, PromptRenderer
@@ -185,10 +192,7 @@ class HFPolicy:
         self.stats.critic_calls += 1
         ids = self.renderer.prompt_ids(state, None, question=self.critic_question)
         _, logits = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
-        log_probs = logits.log_softmax(-1)
-        yes = torch.logsumexp(log_probs[self._yes_ids], 0)
-        no = torch.logsumexp(log_probs[self._no_ids], 0)
-        return float(torch.sigmoid(yes - no))
+        return self._yes_share(logits)
 
     def generate(self, state: State, max_new_tokens: int | None = None) -> str:
         """Greedy free text (no candidate list), decoded until end-of-turn or the token limit."""
@@ -305,64 +309,79 @@ class HFPolicy:
     def _rest_packed(self, kv: DynamicCache, continuations: list[list[int]]) -> list[float]:
         """Candidates packed into ONE row on top of the prompt cache (tree attention).
 
-        The row holds the candidates' token trie: a prefix that several candidates share ("go to
-        countertop" before " 1", " 2", ...) is one run of positions, fed once (with
+        The row holds the candidates' token trie (``batched.candidate_trie``): a prefix that
+        several candidates share ("go to countertop" before " 1", " 2", ...) is fed once (with
         ``share_prefixes`` off, each candidate has its own copy, the layout before issue #17).
         Each position sees the whole prompt and its own ancestors in the trie (a 4D additive
         mask, which transformers passes to eager/sdpa attention as is) and gets the position it
         would have right after the prompt, so every candidate's log-probabilities are those of
         the batched layout; the prompt's K/V are not copied once per candidate either: on CPU
-        this is several times faster (benchmarks/policy_speed.py).
+        this is several times faster (benchmarks/policy_speed.py). Returns each candidate's
+        summed log-probability after its first token.
         """
         prompt_len = kv.get_seq_length()
-        # Position of each fed prefix c[:j+1] (a trie node: its last token c[j] is fed there);
-        # the logits there score c[j+1]. Parents are created before children.
-        node_of: dict[tuple[int, ...], int] = {}
-        parent: list[int] = []
-        depth: list[int] = []
-        inputs: list[int] = []
-        reads: list[tuple[int, int, int]] = []  # (candidate, node, target token)
-        for i, c in enumerate(continuations):
-            for j in range(len(c) - 1):
-                key = tuple(c[: j + 1]) if self.share_prefixes else (i, *c[: j + 1])
-                node = node_of.get(key)
-                if node is None:
-                    node = node_of[key] = len(inputs)
-                    parent.append(reads[-1][1] if j else -1)
-                    depth.append(j)
-                    inputs.append(c[j])
-                reads.append((i, node, c[j + 1]))
-        total = len(inputs)
-        ancestry = torch.zeros((total, total), dtype=torch.bool)
-        for node, up in enumerate(parent):
-            if up >= 0:
-                ancestry[node] = ancestry[up]
-            ancestry[node, node] = True
+        trie = candidate_trie(continuations, self.share_prefixes)
+        total = len(trie.inputs)
         allowed = torch.ones((total, prompt_len + total), dtype=torch.bool)
-        allowed[:, prompt_len:] = ancestry
+        allowed[:, prompt_len:] = trie.ancestry()
         dtype = self.model.dtype
         mask = torch.zeros((1, 1, total, prompt_len + total), dtype=dtype)
         mask.masked_fill_(~allowed, torch.finfo(dtype).min)
         with torch.inference_mode():
-            logits = (
-                self.model(
-                    input_ids=torch.tensor([inputs], device=self.device),
-                    attention_mask=mask.to(self.device),
-                    position_ids=(prompt_len + torch.tensor(depth)).unsqueeze(0).to(self.device),
-                    past_key_values=fork(kv),
-                    use_cache=True,
-                )
-                .logits[0]
-                .float()
-            )
+            logits = self.model(
+                input_ids=torch.tensor([trie.inputs], device=self.device),
+                attention_mask=mask.to(self.device),
+                position_ids=(prompt_len + torch.tensor(trie.depth)).unsqueeze(0).to(self.device),
+                past_key_values=fork(kv),
+                use_cache=True,
+            ).logits[0]
         self.stats.tokens_scored += total
-        owner_t, node_t, target_t = (
-            torch.tensor(column, device=self.device) for column in zip(*reads, strict=True)
-        )
-        picked = logits[node_t, target_t] - logits.logsumexp(-1)[node_t]
-        sums = torch.zeros(len(continuations), dtype=picked.dtype, device=self.device)
-        sums.index_add_(0, owner_t, picked)
-        return sums.tolist()
+        return trie_rest(logits, trie, len(continuations))
+
+    # -- many prompts in one forward (search.lockstep) -----------------------------------------
+
+    def prior_many(self, asks: Sequence[tuple[State, Sequence[str]]]) -> list[list[float]]:
+        """``[prior(state, candidates) for ...]`` in one forward (``batched``), equal to it up
+        to float32 rounding."""
+        found: list[list[float] | None] = [None] * len(asks)
+        prompts, rows = [], []
+        for i, (state, candidates) in enumerate(asks):
+            if not candidates:
+                raise ValueError("prior() needs at least one candidate")
+            self.stats.prior_calls += 1
+            if len(candidates) == 1:
+                found[i] = [1.0]
+                continue
+            continuations = [self.renderer.continuation_ids(c) for c in candidates]
+            prompts.append(Prompt(self.renderer.prompt_ids(state, candidates),
+                                  (len(self.renderer.prefix_ids(state)),),
+                                  candidate_trie(continuations, self.share_prefixes)))
+            rows.append((i, continuations))
+        if prompts:
+            for (i, continuations), p, out in zip(rows, prompts, forward_many(self, prompts),
+                                                  strict=True):
+                sums = trie_sums(out.last_logits, out.node_logits, p.trie, continuations)
+                if self.action_score == "mean":
+                    sums = [t / len(c) for t, c in zip(sums, continuations, strict=True)]
+                top = max(sums)
+                weights = [math.exp(x - top) for x in sums]
+                found[i] = [w / sum(weights) for w in weights]
+        return [f for f in found if f is not None]
+
+    def critic_many(self, states: Sequence[State]) -> list[float]:
+        """``[critic(state) for ...]`` in one forward."""
+        if self.critic_policy is not None:
+            return self.critic_policy.critic_many(states)
+        self.stats.critic_calls += len(states)
+        prompts = [Prompt(self.renderer.prompt_ids(s, None, question=self.critic_question),
+                          (len(self.renderer.prefix_ids(s)),)) for s in states]
+        return [self._yes_share(out.last_logits) for out in forward_many(self, prompts)]
+
+    def _yes_share(self, logits: torch.Tensor) -> float:
+        log_probs = logits.float().log_softmax(-1)
+        yes = torch.logsumexp(log_probs[self._yes_ids], 0)
+        no = torch.logsumexp(log_probs[self._no_ids], 0)
+        return float(torch.sigmoid(yes - no))
 
     # -- prefill with reuse ------------------------------------------------------------------
 
