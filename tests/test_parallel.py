@@ -48,7 +48,9 @@ def local_ray():
 
 @pytest.fixture(scope="module")
 def policy_cfg(base_model: Path) -> PolicyConfig:
-    return PolicyConfig(model=str(base_model))
+    # the mean score: under the sum the tiny random model prefers the shortest commands and
+    # these trees hold no pair to compare (scoring is not what these tests are about)
+    return PolicyConfig(model=str(base_model), action_score="mean")
 
 
 @pytest.fixture(scope="module")

@@ -54,8 +54,11 @@ def run_args(model: Path) -> list[str]:
             "--set", "loop.search_tasks=3", "--set", "loop.eval_limit=2",
             "--set", "loop.heldout_fraction=0.34",
             # a random model learns the door world's three moves in three steps at this rate,
-            # so the search finds wins and DPO trains on real pairs
-            "--set", "train.max_steps=3", "--set", "train.learning_rate=0.005"]
+            # so the search finds wins and DPO trains on real pairs; under the summed score the
+            # tiny model's prior favours the one-token "look" and the search never reaches the
+            # key (P empty), and scoring is not what this test is about
+            "--set", "train.max_steps=3", "--set", "train.learning_rate=0.005",
+            "--set", "policy.action_score=mean"]
 
 
 def test_a_run_killed_at_every_point_resumes_to_the_uninterrupted_folder(
