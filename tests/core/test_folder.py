@@ -60,7 +60,7 @@ def test_a_run_config_written_before_a_key_existed_loads_its_old_meaning(tmp_pat
     from mctsep.pipeline import load_config
 
     data = RunConfig().model_dump(mode="json")
-    del data["search"]["pair_rule"]
+    del data["policy"]["action_score"]
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(data))
-    assert load_config(tmp_path).search.pair_rule == "paper"
-    assert RunConfig().search.pair_rule == "comparable"  # a new run gets the new rule
+    assert load_config(tmp_path).policy.action_score == "mean"
+    assert RunConfig().policy.action_score == "sum"  # a new run gets the new score
