@@ -2,8 +2,9 @@
 
     python results/2026-12-17-pair-rule/score_rules.py OUT_DIR
 
-Reads OUT_DIR/union_a.jsonl and union_b.jsonl with the verdicts `mctsep audit --out` wrote for
-them (audit_a.json, audit_b.json: one verdict per row, in row order), then labels every pair of
+Reads every OUT_DIR/union_<part>.jsonl with the verdicts `mctsep audit --out` wrote for it
+(audit_<part>.json: one verdict per row, in row order; the parts together must cover the union
+of both P), then labels every pair of
 dpo_paper.jsonl and dpo_comparable.jsonl by its decision point and actions: the planner's plan
 lengths after each action are the same whichever rule chose, so a pair the other rule orders
 the other way gets the opposite verdict. Prints one table and writes OUT_DIR/rules.json.
@@ -26,16 +27,23 @@ def verdict(plan_chosen: int | None, plan_rejected: int | None) -> str:
     return PairAudit("", 0, "", "", 0.0, 0.0, 0, plan_chosen, plan_rejected).verdict
 
 
-def main() -> None:
-    out = Path(sys.argv[1])
+def read_plans(out: Path) -> dict[tuple, dict[str, int | None]]:
+    """The planner's plan length after each action of every audited pair."""
     plans: dict[tuple, dict[str, int | None]] = {}
-    for part in ("a", "b"):
+    parts = sorted(p.stem.removeprefix("union_") for p in out.glob("union_*.jsonl"))
+    for part in parts:
         rows = read_jsonl(out / f"union_{part}.jsonl")
         audited = json.loads((out / f"audit_{part}.json").read_text())["rows"]
         assert len(rows) == len(audited), f"audit_{part}.json does not match union_{part}.jsonl"
         for row, a in zip(rows, audited, strict=True):
             plans[pair_key(row)] = {a["chosen"]: a["plan_chosen"],
                                     a["rejected"]: a["plan_rejected"]}
+    return plans
+
+
+def main() -> None:
+    out = Path(sys.argv[1])
+    plans = read_plans(out)
     result = {}
     for rule in ("paper", "comparable"):
         counts = {"agree": 0, "disagree": 0, "tie": 0}
