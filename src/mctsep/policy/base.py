@@ -69,7 +69,7 @@ class PolicyStats:
     tokens_generated: int = 0
     cache_hits: int = 0
     cache_misses: int = 0
-    memo_hits: int = 0  # answers served by policy.memo.MemoPolicy without a model call
+    memo_hits: int = 0  # answers a search's policy.memo.Memo served without a model call
 
     @property
     def calls(self) -> int:

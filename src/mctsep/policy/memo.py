@@ -46,9 +46,6 @@ class Memo:
     def keep_critic(self, state: State, value: float) -> None:
         self._critic[state] = float(value)
 
-    def __len__(self) -> int:
-        return len(self._priors) + len(self._critic)
-
 
 class MemoPolicy:
     """``policy`` with its prior and critic remembered per (state, candidates); ``act`` is the
@@ -76,6 +73,3 @@ class MemoPolicy:
             found = float(self.policy.critic(state))
             self.memo.keep_critic(state, found)
         return found
-
-    def __len__(self) -> int:
-        return len(self.memo)
