@@ -1,4 +1,4 @@
-"""P mined twice from one search's trees: the paper's Q rule and the comparable-estimate rule.
+"""P mined from one search's trees under each pair rule: paper (Q), comparable, won.
 
     python results/2026-12-17-pair-rule/mine_pairs.py RUN/iter_1/search OUT_DIR
 
@@ -21,6 +21,8 @@ from mctsep.search.extract import preference_pairs
 from mctsep.search.tree import Tree
 from mctsep.train.datasets import dpo_rows, write_jsonl
 
+RULES = ("paper", "comparable", "won")
+
 
 def main() -> None:
     search, out = Path(sys.argv[1]), Path(sys.argv[2])
@@ -29,7 +31,7 @@ def main() -> None:
     trees = [Tree.load(p) for p in sorted((search / "trees").glob("*.json"))]
     out.mkdir(parents=True, exist_ok=True)
     union: dict[tuple, dict] = {}
-    for rule in ("paper", "comparable"):
+    for rule in RULES:
         pairs = [p for t in trees for p in preference_pairs(t, s.pair_margin, s.pair_min_visits,
                                                              rule)]
         rows = dpo_rows(pairs, cfg.policy)

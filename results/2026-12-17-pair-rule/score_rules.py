@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from mine_pairs import pair_key
+from mine_pairs import RULES, pair_key
 
 from mctsep.analysis.label_audit import PairAudit
 from mctsep.train.datasets import read_jsonl
@@ -45,7 +45,7 @@ def main() -> None:
     out = Path(sys.argv[1])
     plans = read_plans(out)
     result = {}
-    for rule in ("paper", "comparable"):
+    for rule in RULES:
         counts = {"agree": 0, "disagree": 0, "tie": 0}
         for row in read_jsonl(out / f"dpo_{rule}.jsonl"):
             plan = plans[pair_key(row)]

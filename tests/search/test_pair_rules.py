@@ -64,8 +64,20 @@ def test_no_pair_without_a_common_horizon() -> None:
     assert (found[0].outcome_chosen, found[0].outcome_rejected) == (0.5, 0.0)
 
 
+def test_the_won_rule_keeps_only_pairs_backed_by_a_win() -> None:
+    # a won every simulation, b half of them, c reached partial progress, d nothing
+    tree = siblings([est(6, 1.0, 0.8, 2)], [est(6, 0.5, 0.4, 2)], [est(6, 0.5, 0.45)],
+                    [est(6, 0.0, 0.0)])
+    assert pairs(tree) >= {("a", "b"), ("a", "c"), ("a", "d"), ("b", "d"), ("c", "d"),
+                           ("c", "b")}
+    assert pairs(tree, "won") == {("a", "b"), ("a", "c"), ("a", "d")}
+    # two wins: the sooner one is preferred, as under "comparable"
+    tree = siblings([est(6, 1.0, 0.9)], [est(6, 1.0, 0.7)])
+    assert pairs(tree, "won") == {("a", "b")}
+
+
 def test_an_unknown_rule_is_refused() -> None:
-    with pytest.raises(ValueError, match="comparable, paper"):
+    with pytest.raises(ValueError, match="comparable, paper, won"):
         preference_pairs(siblings(), rule="q")
 
 

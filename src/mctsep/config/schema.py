@@ -137,12 +137,14 @@ class SearchConfig(Section):
         "tau: expand a state only if critic(s) > tau (ours)."))
     use_critic: bool = Field(True, description="Gate expansion by the self-critic.")
     gamma: float = Field(0.95, gt=0, le=1, description="Discount of the backup (ours).")
-    pair_rule: Literal["comparable", "paper"] = Field("paper", description=(
+    pair_rule: Literal["comparable", "paper", "won"] = Field("paper", description=(
         "How P orders two siblings: 'paper' by Q as the paper writes it; 'comparable' (ours) "
         "by outcome class (won / partial / nothing) under a horizon both were estimated under, "
-        "discounting only as a tie-break. Against ALFWorld's planner 'paper' agreed more (0.69 "
-        "vs 0.63 of decided pairs, twice the pairs: results/2026-12-17-pair-rule/), hence the "
-        "default; search/extract.py has both."))
+        "discounting only as a tie-break; 'won' (ours) the comparable pairs whose chosen child "
+        "won every simulation there. Against ALFWorld's planner on the same 48 trees "
+        "(results/2026-12-17-pair-rule/): paper 0.69 of decided pairs on 242 pairs, comparable "
+        "0.64 on 111, won 0.94 on 22 (ties 0.27); 'paper' stays the default for its pair count; "
+        "search/extract.py has all three."))
     pair_margin: float = Field(0.0, ge=0, description=(
         "P keeps (a_w, a_l) with Q(a_w) > Q(a_l) + margin (paper: 0); under 'comparable' the "
         "margin applies to the mean outcome."))

@@ -3,17 +3,22 @@
 B (success trajectories): every distinct action path from the episode's first state that ends
 in a won state, whether the win sits in the tree or at the end of a greedy simulation.
 P (preference pairs): at every node with two or more visited children, ordered pairs
-(a_w, a_l) of children. Two rules (``search.pair_rule``):
+(a_w, a_l) of children. Three rules (``search.pair_rule``; docs/algorithm.md has the planner
+audit of each on the same trees):
 
-- ``paper``: Q(a_w) > Q(a_l) + margin, the paper's rule as written. Q mixes estimates made
-  under different horizons (a child moved into keeps collecting backups under deeper horizons
-  while its siblings freeze) and discounting alone (0.5 gamma^3 vs 0.5 gamma^4) orders pairs.
-- ``comparable`` (default): the two children are compared only under a horizon both were
+- ``paper`` (default): Q(a_w) > Q(a_l) + margin, the paper's rule as written. Q mixes estimates
+  made under different horizons (a child moved into keeps collecting backups under deeper
+  horizons while its siblings freeze) and discounting alone (0.5 gamma^3 vs 0.5 gamma^4) orders
+  pairs.
+- ``comparable``: the two children are compared only under a horizon both were
   estimated under (``tree.Estimate``; the common horizon with the most visits of the rarer
   child), by mean outcome class first (r_o: won 1, partial 0.5, nothing 0) and, when the
   outcomes are equal and not nothing, by the discounted return (the same outcome sooner).
   Children with no common horizon give no pair. Trees saved before estimates were recorded
   have none, so they give no pairs under this rule: mine them with ``paper``.
+- ``won``: the ``comparable`` pairs whose chosen child won every simulation under the common
+  horizon (mean outcome 1): fewer pairs, but a preference backed by a win, not by the partial
+  class (r_o = 0.5), which the planner audit found at chance.
 
 The output is plain data (no prompts): ``train.datasets`` renders it with the policy's prompt
 renderer, so search never depends on a model or a chat template.
@@ -88,7 +93,7 @@ def success_trajectories(tree: Tree) -> list[Trajectory]:
     return out
 
 
-PAIR_RULES = ("comparable", "paper")
+PAIR_RULES = ("comparable", "paper", "won")
 _SAME = 1e-9  # outcome means closer than this are one outcome class
 
 
@@ -136,6 +141,8 @@ def preference_pairs(
                 else:
                     found = comparable_preference(win, lose, margin)
                     if found is None:
+                        continue
+                    if rule == "won" and found[0].outcome < 1.0 - _SAME:
                         continue
                     extra = {"horizon": found[0].horizon, "outcome_chosen": found[0].outcome,
                              "outcome_rejected": found[1].outcome}
