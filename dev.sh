@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One entry point for a fresh machine: builds .venv (torch CPU wheel first, pinned, then the project),
-# finds the ALFWorld games, then runs the main job (`./dev.sh demo`), the tests (`./dev.sh test`)
+# finds the ALFWorld games and WebShop's data, then runs the main job (`./dev.sh demo`), the tests (`./dev.sh test`)
 # or any mctsep command (`./dev.sh mctsep envs list`).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -36,13 +36,19 @@ if [ -z "${ALFWORLD_DATA:-}" ] && [ -d "$here/../shared/alfworld" ]; then
   "$venv/bin/mctsep" data unpack "$here/../shared/alfworld" "$cache" >&2
   export ALFWORLD_DATA="$cache"
 fi
+# WebShop's small set: use $WEBSHOP_DATA when set, else lay out ../shared/webshop once in a cache.
+if [ -z "${WEBSHOP_DATA:-}" ] && [ -d "$here/../shared/webshop" ]; then
+  cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/webshop"
+  "$venv/bin/mctsep" data unpack-webshop "$here/../shared/webshop" "$cache" >&2
+  export WEBSHOP_DATA="$cache"
+fi
 
 cmd="${1:-demo}"
 shift || true
 case "$cmd" in
   test)
     # In CI the real-engine tests must run, never skip for want of data.
-    if [ "${CI:-}" = "true" ]; then export MCTSEP_REQUIRE_ALFWORLD=1 MCTSEP_REQUIRE_CHROMIUM=1; fi
+    if [ "${CI:-}" = "true" ]; then export MCTSEP_REQUIRE_ALFWORLD=1 MCTSEP_REQUIRE_WEBSHOP=1 MCTSEP_REQUIRE_CHROMIUM=1; fi
     "$venv/bin/ruff" check src tests benchmarks
     exec "$venv/bin/python" -m pytest "$@"
     ;;

@@ -123,33 +123,45 @@ def run_lockstep(policy: HFPolicy, tasks: list[Task], cfg, batch: int, console: 
                   [trees[t.id].decisions() for t in tasks])
 
 
-def run_mode(
-    name: str, policy: HFPolicy, tasks: list[Task], cfg, batch: int, console: Console
-) -> Totals:
-    memoise, share, fast, lockstep = MODES[name]
+def run_one(name: str, policy: HFPolicy, task: Task, cfg, totals: Totals, console: Console) -> None:
+    """One tree of ``task`` in mode ``name`` (not lockstep), added to ``totals``."""
+    memoise, share, fast, _ = MODES[name]
     mode_cfg = cfg.model_copy(update={"memoise": memoise})
-    if lockstep:
-        return run_lockstep(policy, tasks, mode_cfg, batch, console)
     policy.share_prefixes = share
-    totals = Totals()
+    engine = AlfworldEnv(max_steps=cfg.max_moves)
+    env = engine if fast else ReplayOnly(engine)
+    policy.reset_cache()
+    policy.stats.reset()
+    with console.status(f"{name}: {task.id}"):
+        start = time.perf_counter()
+        tree = MCTS(env, policy, mode_cfg).search(task)
+        seconds = time.perf_counter() - start
+    s = policy.stats
+    totals.seconds += seconds
+    totals.calls += s.calls
+    totals.memo_hits += s.memo_hits
+    totals.tokens += s.tokens_prefilled + s.tokens_scored + s.tokens_generated
+    totals.env_steps += int(tree.stats["env_steps"])
+    totals.trees.append(tree.decisions())
+    console.print(f"{name}: {task.id} {seconds:.0f} s, {len(tree.nodes)} nodes", highlight=False)
+
+
+def run_modes(
+    modes: list[str], policy: HFPolicy, tasks: list[Task], cfg, batch: int, console: Console
+) -> dict[str, Totals]:
+    """Every mode on every task. The one-tree modes take turns task by task, so a load that
+    comes and goes on the machine falls on all of them alike; lockstep (all tasks at once)
+    runs last."""
+    found = {name: Totals() for name in modes}
     for task in tasks:
-        engine = AlfworldEnv(max_steps=cfg.max_moves)
-        env = engine if fast else ReplayOnly(engine)
-        policy.reset_cache()
-        policy.stats.reset()
-        with console.status(f"{name}: {task.id}"):
-            start = time.perf_counter()
-            tree = MCTS(env, policy, mode_cfg).search(task)
-            totals.seconds += time.perf_counter() - start
-        s = policy.stats
-        totals.calls += s.calls
-        totals.memo_hits += s.memo_hits
-        totals.tokens += s.tokens_prefilled + s.tokens_scored + s.tokens_generated
-        totals.env_steps += int(tree.stats["env_steps"])
-        totals.trees.append(tree.decisions())
-        console.print(f"{name}: {task.id} {time.perf_counter() - start:.0f} s, "
-                      f"{len(tree.nodes)} nodes", highlight=False)
-    return totals
+        for name in modes:
+            if not MODES[name][3]:
+                run_one(name, policy, task, cfg, found[name], console)
+    for name in modes:
+        if MODES[name][3]:
+            mode_cfg = cfg.model_copy(update={"memoise": MODES[name][0]})
+            found[name] = run_lockstep(policy, tasks, mode_cfg, batch, console)
+    return found
 
 
 def main() -> None:
@@ -176,7 +188,7 @@ def main() -> None:
     params = sum(p.numel() for n, p in policy.model.named_parameters() if "embed" not in n)
     tasks = stratified(AlfworldTasks().tasks(args.split), args.tasks, "search_speed")
     rate = matmul_rate(dtype)
-    found = {name: run_mode(name, policy, tasks, cfg, args.batch, console) for name in modes}
+    found = run_modes(modes, policy, tasks, cfg, args.batch, console)
 
     n = len(tasks)
     table = Table(title=f"MCTS ({args.preset}, {args.max_moves} moves) on {n} {args.split} "

@@ -1,7 +1,9 @@
-"""Shared fixtures. ALFWorld tests run on the real games under $ALFWORLD_DATA.
+"""Shared fixtures. ALFWorld tests run on the real games under $ALFWORLD_DATA, WebShop tests on
+the real products under $WEBSHOP_DATA.
 
-Without the data they skip on a developer's machine, but fail where MCTSEP_REQUIRE_ALFWORLD=1
-(CI sets it), so a CI run can never pass by skipping the real-engine tests.
+Without the data they skip on a developer's machine, but fail where MCTSEP_REQUIRE_ALFWORLD=1 /
+MCTSEP_REQUIRE_WEBSHOP=1 (CI sets both), so a CI run can never pass by skipping the real-engine
+tests.
 """
 
 from __future__ import annotations
@@ -33,6 +35,18 @@ def alfworld_data() -> Path:
         return Path(raw)
     msg = "ALFWORLD_DATA is not set to an unpacked ALFWorld folder (./dev.sh test sets it)"
     if os.environ.get("MCTSEP_REQUIRE_ALFWORLD") == "1":
+        pytest.fail(msg)
+    pytest.skip(msg)
+
+
+@pytest.fixture(scope="session")
+def webshop_data() -> Path:
+    """WebShop's small set in the official layout (./dev.sh lays it out from ../shared/webshop)."""
+    raw = os.environ.get("WEBSHOP_DATA")
+    if raw and (Path(raw) / "data" / "items_shuffle_1000.json").is_file():
+        return Path(raw)
+    msg = "WEBSHOP_DATA is not set to a WebShop data folder (./dev.sh test sets it)"
+    if os.environ.get("MCTSEP_REQUIRE_WEBSHOP") == "1":
         pytest.fail(msg)
     pytest.skip(msg)
 

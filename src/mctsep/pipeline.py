@@ -264,7 +264,8 @@ class Pipeline:
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
         meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
                 "adapter": str(adapter) if adapter else None, "stage": label,
-                "env": self.cfg.env.name, "split": self.cfg.loop.eval_split}
+                "env": self.cfg.env.name, "split": self.cfg.loop.eval_split,
+                "metric": registry.get(self.cfg.env.name).metric}
         report = evaluate(
             tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
             columns=registry.get(self.cfg.env.name).task_types,
@@ -275,8 +276,10 @@ class Pipeline:
         stage = "_".join(out.relative_to(self.layout.root).parts)  # eval_base, iter_1_eval
         failpoints.reached(f"stage.{stage}.done")
         o = report["overall"]
-        self.say(f"eval {label}: success {o['success_rate']:.2f} ({o['successes']}/{o['tasks']}), "
-                 f"steps {o['steps_all']:.1f}")
+        reward = (f"reward x 100 {100 * o['mean_progress']:.1f}, "
+                  if meta["metric"] == "reward" else "")
+        self.say(f"eval {label}: {reward}success {o['success_rate']:.2f} "
+                 f"({o['successes']}/{o['tasks']}), steps {o['steps_all']:.1f}")
         return report
 
     # -- helpers -----------------------------------------------------------------------------

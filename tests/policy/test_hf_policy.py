@@ -197,6 +197,24 @@ def test_generate_is_greedy_and_matches_an_uncached_loop(tiny_model, tiny_tokeni
     assert 0 < policy.stats.tokens_generated <= 6
 
 
+def test_proposals_are_the_greedy_reply_then_samples_fixed_by_the_state(tiny_model,
+                                                                        tiny_tokenizer):
+    policy = HFPolicy(tiny_model, tiny_tokenizer, max_new_tokens=5, text_proposals=4)
+    state, other = states()[2], states()[3]
+    torch.manual_seed(123)
+    before = torch.rand(1)
+    torch.manual_seed(123)
+    first = policy.propose(state)
+    assert torch.rand(1) == before  # the global RNG is left where it was
+    assert len(first) == 4 and first[0] == policy.generate(state)
+    assert policy.propose(state) == first  # the same state, the same proposals
+    assert len(set(first[1:])) > 1  # samples from a random model differ from one another
+    assert policy.propose(other) != first
+    assert HFPolicy(tiny_model, tiny_tokenizer, text_proposals=0).propose(state) == []
+    assert HFPolicy(tiny_model, tiny_tokenizer, max_new_tokens=5,
+                    text_proposals=1).propose(state) == first[:1]
+
+
 def test_counters_and_protocols(policy):
     assert isinstance(policy, Policy)
     assert isinstance(policy, GenerativePolicy)

@@ -18,8 +18,8 @@ app = typer.Typer(help="Environments: list, play, check expert plans.", no_args_
 console = Console()
 
 EnvOpt = typer.Option("alfworld", "--env", help="A registered environment (mctsep envs names).")
-DataOpt = typer.Option(None, "--data", help="The environment's data folder (ALFWorld: default "
-                       "$ALFWORLD_DATA).")
+DataOpt = typer.Option(None, "--data", help="The environment's data folder (default "
+                       "$ALFWORLD_DATA / $WEBSHOP_DATA).")
 
 
 def _select(tasks: list[Task], limit: int | None) -> list[Task]:
@@ -56,7 +56,8 @@ def list_tasks(env: str = EnvOpt, data: str | None = DataOpt) -> None:
 
 @app.command("expert")
 def expert(
-    split: str = typer.Option("valid_seen", help="Split to replay."),
+    split: str | None = typer.Option(None, help="Split to replay (default: the env's "
+                                     "evaluation split)."),
     env: str = EnvOpt,
     data: str | None = DataOpt,
     limit: int | None = typer.Option(None, help="Only the first N tasks of the split."),
@@ -64,16 +65,20 @@ def expert(
     """Replay every expert plan on the real engine; print solved / total per task type."""
     from mctsep.envs.expert_replay import replay_expert
 
+    spec = registry.get(env)
+    split = split or spec.eval_split
     tasks = _select(task_source(env, data).tasks(split), limit)
     game = make_env(env, max_steps=10_000)
     solved: Counter[str] = Counter()
     total: Counter[str] = Counter()
+    reward: Counter[str] = Counter()
     failures: list[str] = []
     with task_progress(console) as bar:
         job = bar.add_task(f"expert plans on {split}", total=len(tasks))
         for task in tasks:
             result = replay_expert(game, task)
             total[task.task_type] += 1
+            reward[task.task_type] += result.final
             if result.won and not result.reason:
                 solved[task.task_type] += 1
             else:
@@ -82,10 +87,18 @@ def expert(
     table = Table(title=f"expert plans, {env} {split}")
     table.add_column("task type")
     table.add_column("solved / total", justify="right")
-    for name in registry.get(env).task_types:
+    scored = spec.metric == "reward"
+    if scored:
+        table.add_column("mean reward x 100", justify="right")
+
+    def cells(won: float, n: float, got: float) -> list[str]:
+        return [f"{won:g} / {n:g}", *([f"{100 * got / n:.1f}"] if scored else [])]
+
+    for name in spec.task_types:
         if total[name]:
-            table.add_row(name, f"{solved[name]} / {total[name]}")
-    table.add_row("all", f"{sum(solved.values())} / {sum(total.values())}", style="bold")
+            table.add_row(name, *cells(solved[name], total[name], reward[name]))
+    table.add_row("all", *cells(sum(solved.values()), sum(total.values()), sum(reward.values())),
+                  style="bold")
     print_table(console, table)
     for line in failures:
         console.print(f"[red]failed[/] {line}", highlight=False)
@@ -134,14 +147,15 @@ def check(
 
 @app.command("play")
 def play(
-    split: str = typer.Option("valid_seen", help="Split to take the task from."),
+    split: str | None = typer.Option(None, help="Split to take the task from (default: the "
+                                     "env's evaluation split)."),
     task: str = typer.Option("0", help="Task index in the split, or a substring of its id."),
     env: str = EnvOpt,
     data: str | None = DataOpt,
     max_steps: int = typer.Option(50, help="Episode length cap."),
 ) -> None:
     """Play a task by hand. Type a command; 'actions' lists admissible ones, 'undo', 'quit'."""
-    tasks = task_source(env, data).tasks(split)
+    tasks = task_source(env, data).tasks(split or registry.get(env).eval_split)
     chosen = _pick(tasks, task)
     game = make_env(env, max_steps=max_steps)
     console.print(f"[bold]{chosen.task_type}[/] {chosen.id}", highlight=False)

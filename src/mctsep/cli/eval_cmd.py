@@ -80,7 +80,7 @@ def _play(
         policy = make_policy(cfg.policy)
     game = spec.make(cfg.env.max_steps)
     meta = {"model": cfg.policy.model or "SmolLM2-135M-Instruct", "adapter": cfg.policy.adapter,
-            "env": cfg.env.name, "split": split, "decode": decode}
+            "env": cfg.env.name, "split": split, "decode": decode, "metric": spec.metric}
     wins = 0
     with task_progress(console) as bar:
         job = bar.add_task(f"eval on {split}", total=len(tasks))

@@ -31,6 +31,10 @@ INTRODUCED: dict[str, Any] = {
     "search.pair_rule": "paper",
     "search.renormalise_prior": True,
     "policy.action_score": "mean",
+    # before WebShop no environment took free text and every prompt was the paper's
+    "policy.text_proposals": 3,
+    "policy.proposal_temperature": 1.0,
+    "policy.system_prompt": None,
 }
 
 

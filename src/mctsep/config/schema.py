@@ -83,6 +83,15 @@ class PolicyConfig(Section):
         "List the admissible actions in each turn, as the paper's prompt does."))
     max_new_tokens: int = Field(32, ge=1, description=(
         "Free-form generation (WebShop search queries) stops here at the latest."))
+    text_proposals: int = Field(3, ge=0, description=(
+        "Where a page takes free text (WebShop's search bar), the policy writes this many "
+        "actions (its greedy reply, then samples seeded by the state) beside the environment's "
+        "own (WebShop: the instruction as the query); 0: the environment's only."))
+    proposal_temperature: float = Field(1.0, gt=0, description=(
+        "Sampling temperature of the text proposals after the first (greedy) one."))
+    system_prompt: str | None = Field(None, description=(
+        "The system turn of every prompt; None: the environment's own (ALFWorld: the paper's "
+        "Text-Only Prompt, verbatim; WebShop: envs/webshop's, in the same style)."))
     action_score: Literal["mean", "sum"] = Field("sum", description=(
         "pi(a|s) is the softmax over candidates of this score of each action's tokens: 'sum' "
         "(the model's conditional log-probability of the action: the paper's pi(a|s), and what "
@@ -272,3 +281,15 @@ class RunConfig(Section):
     train: TrainConfig = Field(default_factory=TrainConfig)
     loop: LoopConfig = Field(default_factory=LoopConfig)
     parallel: ParallelConfig = Field(default_factory=ParallelConfig)
+
+    @model_validator(mode="after")
+    def _environment_prompt(self) -> RunConfig:
+        """``policy.system_prompt`` left None takes the environment's own, written into the
+        resolved config, so a run's config.yaml says which prompt its policy saw."""
+        if self.policy.system_prompt is None:
+            from mctsep.envs import registry
+
+            prompt = registry.get(self.env.name).system_prompt
+            if prompt is not None:
+                self.policy.system_prompt = prompt
+        return self

@@ -26,6 +26,7 @@ __all__ = [
     "PROGRESS_PARTIAL",
     "Env",
     "EnvError",
+    "FreeText",
     "Observation",
     "Oracle",
     "Snapshot",
@@ -53,6 +54,20 @@ class Env(Protocol):
 
     def expert(self) -> list[str] | None:
         """An expert plan for the current task from its start, or None when there is none."""
+        ...
+
+
+@runtime_checkable
+class FreeText(Protocol):
+    """An environment some of whose pages take free text (WebShop's search bar).
+
+    ``actions()`` there lists what the environment itself offers (WebShop: the instruction as
+    the query); any action of the form ``free_text()`` returns (a template with one ``{}``) is
+    admissible too, and the search adds the policy's own (``search.candidates``).
+    """
+
+    def free_text(self) -> str | None:
+        """The free-text action form the current page accepts (``"search[{}]"``), or None."""
         ...
 
 

@@ -26,6 +26,7 @@ from mctsep.envs.base import Env, TaskSource
 BUILTIN: dict[str, str] = {
     "alfworld": "mctsep.envs.alfworld",
     "generated": "mctsep.envs.alfworld",
+    "webshop": "mctsep.envs.webshop",
 }
 
 
@@ -53,7 +54,11 @@ class EnvSpec:
     ``splits`` names the default train and evaluation splits; ``version(data_path)`` names
     the data set's version, the same on every machine holding it (output folders record it);
     ``start_progress(task)``, where the env can tell without playing, is r_o of the task's first
-    state (``mctsep envs check``: a task that pays partial reward for nothing skews B and P).
+    state (``mctsep envs check``: a task that pays partial reward for nothing skews B and P);
+    ``system_prompt`` the policy's system turn where ``policy.system_prompt`` is left None
+    (None here: the paper's Text-Only Prompt, written for ALFWorld); ``metric`` what an
+    evaluation's headline is: "success" (the share of won tasks) or "reward" (the mean final
+    outcome reward, WebShop's score), with success beside it either way.
     """
 
     name: str
@@ -68,6 +73,8 @@ class EnvSpec:
     published_split: str = ""
     version: Callable[[str | Path | None], str] = no_version
     start_progress: Callable[[Task], float] | None = None
+    system_prompt: str | None = None
+    metric: str = "success"
 
 
 _REGISTRY: dict[str, EnvSpec] = {}

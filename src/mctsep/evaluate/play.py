@@ -22,7 +22,8 @@ from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import slug_of
 from mctsep.evaluate.episode import Episode
 from mctsep.evaluate.tables import markdown_table, summarise
-from mctsep.policy.base import Policy
+from mctsep.policy.base import GenerativePolicy, Policy
+from mctsep.search.candidates import free_text_form, with_proposals
 
 
 def play(
@@ -41,6 +42,9 @@ def play(
     episode = Episode(task.id, task.task_type, False, 0, 0.0)
     for _ in range(max_steps):
         candidates = [a for a in env.actions() if a not in excluded]
+        form = free_text_form(env)
+        if form is not None and isinstance(policy, GenerativePolicy):
+            candidates = with_proposals(candidates, form, policy.propose(state))
         if decode == "generate":
             from mctsep.policy.matching import nearest_command
 

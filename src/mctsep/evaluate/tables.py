@@ -4,6 +4,8 @@ Steps are reported two ways because the paper does not say which it uses: the me
 tasks (a failure counts the steps it took, i.e. the cap) and the mean over successes only.
 Success rates carry Wilson 95% intervals: a split of 140 games has 13 to 35 per type.
 Columns are the environment's task types (``EnvSpec.task_types``), recorded in eval.json.
+Where the environment's headline is a reward (``EnvSpec.metric``: WebShop), the mean final
+outcome reward x 100 leads, with a normal 95% interval, and success (reward 1) follows.
 """
 
 from __future__ import annotations
@@ -28,10 +30,23 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def mean_ci(values: Sequence[float], z: float = 1.96) -> tuple[float, float]:
+    """Normal-approximation 95% interval of a mean (sample standard deviation), clipped to
+    [0, 1]: WebShop's rewards lie there, and 200 test goals make the approximation fair."""
+    n = len(values)
+    if n == 0:
+        return (0.0, 0.0)
+    mean = sum(values) / n
+    var = sum((v - mean) ** 2 for v in values) / (n - 1) if n > 1 else 0.0
+    half = z * math.sqrt(var / n)
+    return (max(0.0, mean - half), min(1.0, mean + half))
+
+
 def _group(episodes: list[Episode]) -> dict[str, Any]:
     n = len(episodes)
     wins = [e for e in episodes if e.won]
     lo, hi = wilson(len(wins), n)
+    rlo, rhi = mean_ci([e.progress for e in episodes])
     return {
         "tasks": n,
         "successes": len(wins),
@@ -40,6 +55,7 @@ def _group(episodes: list[Episode]) -> dict[str, Any]:
         "steps_all": sum(e.steps for e in episodes) / n if n else 0.0,
         "steps_successes": sum(e.steps for e in wins) / len(wins) if wins else None,
         "mean_progress": sum(e.progress for e in episodes) / n if n else 0.0,
+        "progress_ci95": [rlo, rhi],
         "mapped_actions": sum(e.mapped for e in episodes),
     }
 
@@ -84,6 +100,10 @@ def markdown_table(report: dict[str, Any]) -> str:
     out = f"**Evaluation** ({title}; one attempt per task)\n\n" if title else ""
     out += head
     out += row("tasks", lambda g: str(g["tasks"]))
+    if meta.get("metric") == "reward":  # WebShop's score: mean final reward x 100, as peers
+        out += row("mean reward x 100", lambda g: _fmt(100 * g["mean_progress"], 1))
+        out += row("95% CI (reward)", lambda g: "-" if "progress_ci95" not in g else
+                   f"{100 * g['progress_ci95'][0]:.1f}-{100 * g['progress_ci95'][1]:.1f}")
     out += row("success rate", lambda g: _fmt(g["success_rate"]))
     out += row("95% CI", lambda g: f"{g['success_ci95'][0]:.2f}-{g['success_ci95'][1]:.2f}")
     out += row("steps (all tasks)", lambda g: _fmt(g["steps_all"], 1))
@@ -108,18 +128,24 @@ def comparison_table(
     out += "|---|---|---|---|---|---|" + "---|" * len(cols) + "\n"
     ours = [report["overall"], *(report["by_type"].get(t) for t in types)]
     cap, attempts = meta.get("max_steps", "?"), meta.get("attempts", 1)
-    for metric, key, digits in (("success", "success_rate", 2), ("steps (all)", "steps_all", 1),
-                                ("steps (won)", "steps_successes", 1)):
-        cells = [_fmt(g[key], digits) if g else "-" for g in ours]
+    # (label, key in our groups, key in a published row, scale, digits)
+    metrics = [("success", "success_rate", "success", 1, 2),
+               ("steps (all)", "steps_all", "steps", 1, 1),
+               ("steps (won)", "steps_successes", None, 1, 1)]
+    if meta.get("metric") == "reward":
+        metrics.insert(0, ("reward x 100", "mean_progress", "reward", 100, 1))
+    for metric, key, _, scale, digits in metrics:
+        cells = [_fmt(None if g[key] is None else scale * g[key], digits) if g else "-"
+                 for g in ours]
         out += (f"| {label} | {meta.get('model', '?')} | {meta.get('split', '?')} "
                 f"({report['overall']['tasks']} tasks) | {attempts} | {cap} | {metric} | "
                 + " | ".join(cells) + " |\n")
     for paper in published:
-        for metric in ("success", "steps"):
-            values = paper[metric]
+        for metric, _, published_key, scale, digits in metrics:
+            values = paper.get(published_key) if published_key else None
             if values is None:
                 continue
-            cells = [_fmt(v, 2 if metric == "success" else 1) for v in values]
+            cells = [_fmt(None if v is None else scale * v, digits) for v in values]
             out += (f"| {paper['method']} | {paper['model']} | {published_split} | "
                     f"{paper['attempts']} | {paper.get('step_cap', 'not stated')} | {metric} | "
                     + " | ".join(cells) + " |\n")

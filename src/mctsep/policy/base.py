@@ -40,6 +40,11 @@ class GenerativePolicy(Policy, Protocol):
         """Greedy free-form reply to ``state`` (no candidate list in the prompt)."""
         ...
 
+    def propose(self, state: State) -> list[str]:
+        """Free-text actions for a page that takes text: the greedy reply first, then samples
+        seeded by the state (the same state always gets the same proposals)."""
+        ...
+
 
 def greedy(probs: Sequence[float], candidates: Sequence[str]) -> str:
     """The argmax candidate, first one on ties (``max`` keeps the first maximum)."""

@@ -1,4 +1,5 @@
-"""One model call per state: the prior and the critic's answer, remembered for one search.
+"""One model call per state: the prior, the critic's answer and free-text proposals,
+remembered for one search.
 
 A greedy rollout that passes through a state another simulation (or move) already decided asks
 the same question again, and the answer cannot differ: the policy is a function of the state
@@ -26,6 +27,7 @@ class Memo:
         self.stats = stats if stats is not None else PolicyStats()
         self._priors: dict[tuple[State, tuple[str, ...]], list[float]] = {}
         self._critic: dict[State, float] = {}
+        self._proposals: dict[State, list[str]] = {}
 
     def prior(self, state: State, candidates: Sequence[str]) -> list[float] | None:
         found = self._priors.get((state, tuple(candidates)))
@@ -45,6 +47,17 @@ class Memo:
 
     def keep_critic(self, state: State, value: float) -> None:
         self._critic[state] = float(value)
+
+    def proposals(self, state: State) -> list[str] | None:
+        """Free-text proposals (``GenerativePolicy.propose``: seeded by the state, so fixed)."""
+        found = self._proposals.get(state)
+        if found is not None:
+            self.stats.memo_hits += 1
+            return list(found)
+        return None
+
+    def keep_proposals(self, state: State, replies: Sequence[str]) -> None:
+        self._proposals[state] = list(replies)
 
 
 class MemoPolicy:

@@ -29,8 +29,9 @@ from typing import Any, Literal
 from mctsep.config import SearchConfig
 from mctsep.core.state import State
 from mctsep.envs.base import Env, Task
-from mctsep.policy.base import Policy, greedy
+from mctsep.policy.base import GenerativePolicy, Policy, greedy
 from mctsep.policy.memo import Memo
+from mctsep.search.candidates import free_text_form, with_proposals
 from mctsep.search.tree import ROOT, Node, Rollout, Tree
 
 # --- the pure parts: selection score, child choice, backup ---------------------------------
@@ -102,9 +103,10 @@ def backup(
 @dataclass(frozen=True, slots=True)
 class Ask:
     """One question the search puts to the policy: the prior over ``candidates``, the greedy
-    action among them, or the self-critic's P(yes) (no candidates)."""
+    action among them, the self-critic's P(yes) (no candidates), or free-text proposals for a
+    page that takes text (``search.candidates``)."""
 
-    kind: Literal["prior", "act", "critic"]
+    kind: Literal["prior", "act", "critic", "propose"]
     state: State
     candidates: tuple[str, ...] = ()
 
@@ -118,6 +120,8 @@ def answer(policy: Policy, ask: Ask) -> Any:
         return list(policy.prior(ask.state, ask.candidates))
     if ask.kind == "act":
         return policy.act(ask.state, ask.candidates)
+    if ask.kind == "propose":
+        return list(policy.propose(ask.state))  # type: ignore[attr-defined]
     return float(policy.critic(ask.state))
 
 
@@ -166,7 +170,8 @@ class MCTS:
         # the memo's states belong to this tree; hits count in the policy's stats
         self._memo = Memo(getattr(self.policy, "stats", None)) if self.cfg.memoise else None
         observation = self.env.reset(task)
-        tree = Tree.new(task, observation, self._candidates())
+        tree = Tree.new(task, observation, [])
+        tree.nodes[ROOT].candidates = yield from self._candidates(tree.state(ROOT))
         tree.snapshots[ROOT] = self.env.snapshot()
         self._at = ROOT
         move_root = ROOT
@@ -214,7 +219,7 @@ class MCTS:
                     break  # rejected by the critic, or nothing to expand: evaluate here
             index = select_child(tree, index, self.cfg.c_puct, self.cfg.puct_form)
             fresh = not tree.nodes[index].visited
-            self._visit(tree, index)
+            yield from self._visit(tree, index)
             path.append(index)
             if fresh:
                 break  # a leaf reached for the first time: evaluate it
@@ -294,7 +299,7 @@ class MCTS:
             pool.remove(pick)
         return chosen
 
-    def _visit(self, tree: Tree, index: int) -> None:
+    def _visit(self, tree: Tree, index: int) -> Generator[Ask, Any, None]:
         """Traverse the edge into ``index``: step the engine the first time, restore after."""
         node = tree.nodes[index]
         if node.visited:
@@ -307,9 +312,10 @@ class MCTS:
         node.terminal = step.done
         node.won = step.won
         node.progress = step.progress
-        node.candidates = [] if step.done else self._candidates()
         tree.snapshots[index] = self.env.snapshot()
         self._at = index
+        if not step.done:
+            node.candidates = yield from self._candidates(tree.state(index))
 
     def _goto(self, tree: Tree, index: int) -> None:
         if self._at != index:
@@ -347,11 +353,23 @@ class MCTS:
             if done:
                 break
             state = state.child(action, step.observation)
-            candidates = self._candidates()
+            candidates = yield from self._candidates(state)
         self._at = None if actions else index
         node.rollouts.append(Rollout(actions, observations, offered, reward, won, done, budget))
         return self.cfg.gamma ** len(actions) * reward, reward
 
-    def _candidates(self) -> list[str]:
+    def _candidates(self, state: State) -> Generator[Ask, Any, list[str]]:
+        """The environment's actions in ``state`` (the engine is in it), plus the policy's own
+        where the page takes free text (``search.candidates``)."""
         excluded = set(self.cfg.exclude_actions)
-        return [a for a in self.env.actions() if a not in excluded]
+        offered = [a for a in self.env.actions() if a not in excluded]
+        form = free_text_form(self.env)
+        if form is None or not isinstance(self.policy, GenerativePolicy):
+            return offered
+        replies = self._memo.proposals(state) if self._memo is not None else None
+        if replies is None:
+            replies = list((yield Ask("propose", state)))
+            self.policy_calls += 1
+            if self._memo is not None:
+                self._memo.keep_proposals(state, replies)
+        return with_proposals(offered, form, replies)

@@ -29,7 +29,7 @@ from mctsep.config import PolicyConfig
 from mctsep.core import files
 from mctsep.core.atomic import atomic_open
 from mctsep.core.state import State
-from mctsep.policy.prompts import messages
+from mctsep.policy.prompts import SYSTEM_PROMPT, messages
 from mctsep.search.extract import Preference, Trajectory
 
 
@@ -38,6 +38,11 @@ def _assistant(text: str) -> list[dict[str, str]]:
 
 
 Prompt = Callable[[State, Sequence[str] | None], list[dict[str, str]]]
+
+
+def system_prompt_of(policy: PolicyConfig) -> str:
+    """``policy.system_prompt``, or the paper's where it was left to the environment."""
+    return policy.system_prompt or SYSTEM_PROMPT
 
 
 def prompter(policy: PolicyConfig) -> Prompt:
@@ -51,7 +56,8 @@ def prompter(policy: PolicyConfig) -> Prompt:
 
     def plain(state: State, candidates: Sequence[str] | None) -> list[dict[str, str]]:
         listed = candidates if policy.list_candidates else None
-        return messages(state, listed, history_window=policy.history_window)
+        return messages(state, listed, history_window=policy.history_window,
+                        system_prompt=system_prompt_of(policy))
 
     return plain
 
@@ -98,7 +104,8 @@ def sft_rows(trajectories: Iterable[Trajectory], policy: PolicyConfig) -> list[d
 def _conversation(traj: Trajectory, policy: PolicyConfig) -> list[dict[str, str]]:
     """system, user o_0, assistant a_1, user o_1, ..., assistant a_T (the last observation off)."""
     before_last = State(traj.state.goal, traj.state.observation, traj.state.history[:-1])
-    convo = messages(before_last, None, history_window=policy.history_window)
+    convo = messages(before_last, None, history_window=policy.history_window,
+                     system_prompt=system_prompt_of(policy))
     return convo + _assistant(traj.actions[-1])
 
 

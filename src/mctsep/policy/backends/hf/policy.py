@@ -24,6 +24,7 @@ Not thread-safe: one policy object per search thread/process.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -69,7 +70,9 @@ class HFPolicy:
         action_score: str = _DEFAULTS.action_score,
         max_new_tokens: int = _DEFAULTS.max_new_tokens,
         critic_question: str = CRITIC_QUESTION,
-        system_prompt: str = SYSTEM_PROMPT,
+        system_prompt: str | None = None,
+        text_proposals: int = _DEFAULTS.text_proposals,
+        proposal_temperature: float = _DEFAULTS.proposal_temperature,
         critic_policy: HFPolicy | None = None,
         stats: PolicyStats | None = None,
     ) -> None:
@@ -79,9 +82,12 @@ class HFPolicy:
             tokenizer,
             history_window=history_window,
             list_candidates=list_candidates,
-            system_prompt=system_prompt,
+            system_prompt=SYSTEM_PROMPT if system_prompt is None else system_prompt,
             history_tokens=history_tokens,
         )
+        self.text_proposals = text_proposals
+        self.proposal_temperature = proposal_temperature
+        self._rng_devices = [model.device.index or 0] if model.device.type == "cuda" else []
         self.cache = PrefixCache(cache_entries, cache_mb)
         self.reuse = supports_prefix_reuse(model.config)
         self.score_batch = score_batch
@@ -134,7 +140,8 @@ class HFPolicy:
                                                   local_files_only=True)
         return PromptRenderer(tokenizer, history_window=config.history_window,
                               list_candidates=config.list_candidates,
-                              history_tokens=config.history_tokens)
+                              history_tokens=config.history_tokens,
+                              system_prompt=config.system_prompt or SYSTEM_PROMPT)
 
     @classmethod
     def from_config(cls, config: PolicyConfig) -> HFPolicy:
@@ -152,6 +159,9 @@ class HFPolicy:
             "scoring": config.hf.scoring,
             "action_score": config.action_score,
             "max_new_tokens": config.max_new_tokens,
+            "text_proposals": config.text_proposals,
+            "proposal_temperature": config.proposal_temperature,
+            "system_prompt": config.system_prompt,
             "critic_question": config.critic_question,
             "stats": stats,
         }
@@ -196,37 +206,64 @@ class HFPolicy:
 
     def generate(self, state: State, max_new_tokens: int | None = None) -> str:
         """Greedy free text (no candidate list), decoded until end-of-turn or the token limit."""
+        return self._replies(state, 1, None, max_new_tokens)[0]
+
+    def propose(self, state: State) -> list[str]:
+        """``text_proposals`` free-text replies: the greedy one, then samples at
+        ``proposal_temperature`` whose seed is the prompt's own tokens, so a state always gets
+        the same proposals (the search memoises them, and a rerun repeats them)."""
+        if self.text_proposals <= 0:
+            return []
+        found = [self.generate(state)]
+        if self.text_proposals > 1:
+            ids = self.renderer.prompt_ids(state, None)
+            seed = int.from_bytes(hashlib.sha256(repr(ids).encode()).digest()[:8], "little")
+            found += self._replies(state, self.text_proposals - 1, seed)
+        return found
+
+    def _replies(
+        self, state: State, n: int, seed: int | None, max_new_tokens: int | None = None
+    ) -> list[str]:
+        """``n`` replies to ``state``: greedy when ``seed`` is None, else sampled under it (the
+        global torch RNG is forked, so nothing else's randomness moves)."""
         self.stats.generate_calls += 1
         limit = self.max_new_tokens if max_new_tokens is None else max_new_tokens
         ids = self.renderer.prompt_ids(state, None)
         kv, _ = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
-        # generate() needs at least one uncached input token: hand it the prompt's cache minus
-        # the last token (a view, no copy) and let it recompute that one position.
-        resume = fork(kv)
-        resume.crop(-1)
         stop = [*self.renderer.stop_ids]
         if self.tokenizer.eos_token_id is not None and self.tokenizer.eos_token_id not in stop:
             stop.append(self.tokenizer.eos_token_id)
         config = GenerationConfig(
-            do_sample=False,
+            do_sample=seed is not None,
+            temperature=self.proposal_temperature if seed is not None else None,
+            top_k=0 if seed is not None else None,  # plain sampling from the model's softmax
             max_new_tokens=limit,
             eos_token_id=stop or None,
             pad_token_id=self.pad_id,
         )
         input_ids = torch.tensor([ids], device=self.device)
-        with torch.inference_mode():
-            out = self.model.generate(
-                input_ids=input_ids,
-                attention_mask=torch.ones_like(input_ids),
-                past_key_values=resume,
-                generation_config=config,
-            )
-        new = out[0, len(ids) :].tolist()
-        self.stats.forwards += len(new)
-        self.stats.tokens_generated += len(new)
-        while new and new[-1] in stop:
-            new.pop()
-        return self.tokenizer.decode(new, skip_special_tokens=True).strip()
+        replies = []
+        for i in range(n):
+            # generate() needs at least one uncached input token: hand it the prompt's cache
+            # minus the last token (a view, no copy) and let it recompute that one position.
+            resume = fork(kv)
+            resume.crop(-1)
+            with torch.inference_mode(), torch.random.fork_rng(devices=self._rng_devices):
+                if seed is not None:
+                    torch.manual_seed((seed + i) % 2**63)
+                out = self.model.generate(
+                    input_ids=input_ids,
+                    attention_mask=torch.ones_like(input_ids),
+                    past_key_values=resume,
+                    generation_config=config,
+                )
+            new = out[0, len(ids) :].tolist()
+            self.stats.forwards += len(new)
+            self.stats.tokens_generated += len(new)
+            while new and new[-1] in stop:
+                new.pop()
+            replies.append(self.tokenizer.decode(new, skip_special_tokens=True).strip())
+        return replies
 
     # -- scoring -----------------------------------------------------------------------------
 
