@@ -36,7 +36,8 @@ def run_config(base_model: Path) -> RunConfig:
         search=search_preset("tiny", max_moves=10, max_depth=4, simulations=6, c_puct=5.0),
         train=tiny_config(max_steps=2, batch_size=2, max_length=1024),
         loop=LoopConfig(iterations=1, expert_split="train", expert_tasks=6, search_split="train",
-                        search_tasks=3, eval_split="test", eval_limit=3, heldout_fraction=0.34),
+                        search_tasks=3, eval_split="test", eval_limit=3, heldout_fraction=0.34,
+                        eval_sft_on_b=True),
     )
 
 
@@ -56,6 +57,9 @@ def test_one_iteration_end_to_end_and_resume_after_a_kill(base_model: Path, tmp_
     assert (layout.adapter(0) / "adapter_model.safetensors").exists()
     assert (layout.adapter_sft(1) / "adapter_model.safetensors").exists()
     assert not layout.adapter(1).exists()  # the killed stage left nothing half-written
+    # the "w/o DPO" row: evaluated after SFT on B, before DPO began
+    assert json.loads((layout.eval_sft(1) / "eval.json").read_text())["meta"]["stage"] == \
+        "after SFT on B 1"
     weights = "adapter_model.safetensors"
     done = [layout.adapter(0) / weights, layout.adapter_sft(1) / weights,
             layout.search(1) / "summary.json"]
@@ -79,7 +83,7 @@ def test_one_iteration_end_to_end_and_resume_after_a_kill(base_model: Path, tmp_
     assert len(pref["after"]["row_gaps"]) == pref["rows"]
     right = {w: sum(g > 0 for g in pref[w]["row_gaps"]) for w in ("before", "after")}
     assert pref["flips"]["to_right"] - pref["flips"]["to_wrong"] == right["after"] - right["before"]
-    for stage in (layout.eval_base, layout.eval(0), layout.eval(1)):
+    for stage in (layout.eval_base, layout.eval(0), layout.eval_sft(1), layout.eval(1)):
         report = json.loads((stage / "eval.json").read_text())
         assert report["overall"]["tasks"] == 3
     assert load_config(root) == cfg

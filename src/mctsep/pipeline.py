@@ -112,6 +112,9 @@ class Pipeline:
         for i in range(1, loop.iterations + 1):
             self.search(i)
             self.sft_on_b(i)
+            if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
+                self.evaluate(self.layout.adapter_sft(i), self.layout.eval_sft(i),
+                              f"after SFT on B {i}")
             self.dpo_on_p(i)
             self.evaluate(self.layout.adapter(i), self.layout.eval(i), f"after iteration {i}")
 

@@ -35,6 +35,7 @@ INTRODUCED: dict[str, Any] = {
     "policy.text_proposals": 3,
     "policy.proposal_temperature": 1.0,
     "policy.system_prompt": None,
+    "loop.eval_sft_on_b": False,
 }
 
 

@@ -244,6 +244,9 @@ class LoopConfig(Section):
     eval_sample: Literal["first", "stratified"] = Field("first", description=(
         "'first': the split's first N in its order; 'stratified': N spread over task types."))
     eval_base: bool = Field(True, description="Also evaluate the untrained model.")
+    eval_sft_on_b: bool = Field(False, description=(
+        "Also evaluate each iteration after SFT on B, before DPO (iter_<i>/eval_sft): the "
+        "paper's 'w/o DPO' ablation from the same data."))
     heldout_fraction: float = Field(0.2, ge=0, lt=1, description=(
         "Share of P's tasks kept out of DPO, to measure held-out preference accuracy."))
     seed: int = 0

@@ -12,6 +12,7 @@
     <run>/iter_<i>/adapter_sft/       LoRA after SFT on B;  sft_log.json
     <run>/iter_<i>/adapter/           LoRA after DPO on P;  dpo_log.json
     <run>/iter_<i>/preference.json    held-out preference accuracy / margin before and after DPO
+    <run>/iter_<i>/eval_sft/          evaluation after SFT on B, before DPO (loop.eval_sft_on_b)
     <run>/iter_<i>/eval/              evaluation of the iteration's final policy
     <run>/report.html, plots/         drawn from the files above by `mctsep report`
 
@@ -55,6 +56,9 @@ class RunLayout:
 
     def eval(self, i: int) -> Path:
         return self.iteration(i) / "eval"
+
+    def eval_sft(self, i: int) -> Path:
+        return self.iteration(i) / "eval_sft"
 
     def iterations(self) -> list[int]:
         found = []

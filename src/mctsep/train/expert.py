@@ -59,7 +59,10 @@ def replayed_trajectory(
     offered: list[tuple[str, ...]] = []
     won = False
     for action in actions:
-        offered.append(tuple(a for a in env.actions() if a not in excluded))
+        listed = tuple(a for a in env.actions() if a not in excluded)
+        # a free-text action (WebShop's search for a product's title) was offered by the page's
+        # search bar, if not by the list
+        offered.append(listed if action in listed else (*listed, action))
         step = env.step(action)
         state = state.child(action, step.observation)
         won = step.won

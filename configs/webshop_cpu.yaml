@@ -1,0 +1,44 @@
+# A CPU-sized MCTS-EP run on WebShop's small set with SmolLM2-135M (issue #18's acceptance run):
+#   mctsep run --config configs/webshop_cpu.yaml --out runs/webshop_cpu
+# Stages: the base model, expert SFT on 200 train goals (the scripted shopper, docs/webshop.md),
+# MCTS on 24 train goals, SFT on B (evaluated: the paper's "w/o DPO"), DPO on P (evaluated);
+# each evaluation on the first 200 test goals, one attempt each, as the paper (after IPR) does.
+env:
+  name: webshop
+  max_steps: 15          # WebShop's own episode cap
+policy:
+  # Successive prompts extend each other, so a whole trajectory is one {"messages"} SFT row;
+  # clicks are still chosen among the page's actions by prior.
+  list_candidates: false
+  dtype: auto
+  text_proposals: 3      # search page: the instruction + the greedy query + 2 sampled ones
+search:
+  simulations: 3         # the paper's budget
+  max_depth: 10
+  width: 3
+  max_moves: 15
+  prior_temperature: 10.0  # as configs/alfworld_cpu.yaml: SFT'd priors are too confident
+train:
+  learning_rate: 4.0e-4
+  dpo_learning_rate: 1.0e-4
+  lr_scheduler: cosine
+  warmup_ratio: 0.05
+  epochs: 1.0
+  grad_accum: 4
+  reference: start
+  precompute_reference: true
+  max_length: 4096       # results pages are long: ten titles and prices per page
+  gradient_checkpointing: false
+loop:
+  iterations: 1
+  expert_split: train
+  expert_tasks: 200
+  search_split: train
+  search_tasks: 24
+  eval_split: test
+  eval_limit: 200
+  eval_sample: first
+  eval_sft_on_b: true
+  heldout_fraction: 0.34
+parallel:
+  workers: 2
