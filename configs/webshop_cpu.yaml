@@ -12,6 +12,7 @@ policy:
   list_candidates: false
   dtype: auto
   text_proposals: 3      # search page: the instruction + the greedy query + 2 sampled ones
+  max_new_tokens: 64     # a query that copies the instruction runs to ~50 tokens
 search:
   simulations: 3         # the paper's budget
   max_depth: 10

@@ -74,6 +74,8 @@ def test_a_reply_is_put_into_the_pages_form() -> None:
     assert into_form("[red shoes]", "search[{}]") == "search[red shoes]"
     assert into_form("", "search[{}]") is None
     assert into_form("search[]", "search[{}]") is None
+    # a reply cut off at the token limit keeps its text, not a second "search["
+    assert into_form("Search[red shoes for m", "search[{}]") == "search[red shoes for m]"
 
 
 def test_proposals_follow_the_offer_without_duplicates() -> None:

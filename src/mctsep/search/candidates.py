@@ -25,9 +25,10 @@ def into_form(reply: str, form: str) -> str | None:
     else its text put into the form; None when nothing is left."""
     head, _, tail = form.partition("{}")
     text = reply.strip().splitlines()[0].strip() if reply.strip() else ""
-    wrapped = len(text) >= len(head) + len(tail)
-    if wrapped and text.lower().startswith(head.lower()) and text.endswith(tail):
-        text = text[len(head): len(text) - len(tail)]
+    if text.lower().startswith(head.lower()):  # already in the form (its end may be cut off)
+        text = text[len(head):]
+        if tail and text.endswith(tail):
+            text = text[: len(text) - len(tail)]
     text = text.strip().strip("[]").strip()
     return form.format(text) if text else None
 
