@@ -1,11 +1,17 @@
-"""Environment speed on real ALFWorld games: steps/s, and restore vs reset + replay.
+"""Environment speed on real games: steps/s, and restore vs reset + replay.
 
     ALFWORLD_DATA=... python benchmarks/env_speed.py [--split valid_seen] [--games 6]
+    WEBSHOP_DATA=... python benchmarks/env_speed.py --env webshop [--games 50]
 
 For one game of each task type: walk 20 steps (expert moves mixed with random ones), snapshot at
 depths 5, 10 and 20, then return to each snapshot from the end of the walk, by fast restore
 (averaged over many repeats) and by reset + replay of the action prefix (the fallback), measured
 side by side in this one run. Prints one table.
+
+WebShop (``--env webshop``, test goals): the first load (catalogue, goals, search index), a
+reset, the search engine's latency on goal instructions it has not seen, steps/s of a seeded
+walk (expert moves mixed with random clicks, searches included), and restore vs reset + replay
+of a snapshot at depth 5 (the page state is plain data).
 """
 
 from __future__ import annotations
@@ -36,7 +42,11 @@ def main() -> None:
     parser.add_argument("--fast-repeats", type=int, default=200)
     parser.add_argument("--replay-repeats", type=int, default=2)
     parser.add_argument("--steps-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--env", default="alfworld", choices=["alfworld", "webshop"])
     args = parser.parse_args()
+    if args.env == "webshop":
+        webshop(args.games if args.games != 6 else 50, args.fast_repeats)
+        return
     if args.steps_only:
         print(json.dumps(straight_play(args.split, args.games)))
         return
@@ -128,6 +138,65 @@ def straight_play(split: str, games: int) -> dict[str, float]:
             steps += 1
         step_s += time.perf_counter() - t0
     return {"steps / s": steps / step_s, "load + reset s": load_s / games}
+
+
+def webshop(games: int, repeats: int) -> None:
+    """The WebShop table (module docstring); the walk never buys (a purchase adds the reward)."""
+    from mctsep.envs.webshop import WebShopEnv, WebShopTasks
+    from mctsep.envs.webshop.engine import world
+
+    console = Console()
+    t0 = time.perf_counter()
+    tasks = WebShopTasks().tasks("test")[:games]
+    env = WebShopEnv()
+    env.reset(tasks[0])
+    engine = world().search_engine  # the index is built on first use
+    load_s = time.perf_counter() - t0
+    resets, searches, steps, fast, slow = [], [], [], [], []
+    rng = random.Random(0)
+    for task in tasks:
+        t0 = time.perf_counter()
+        env.reset(task)
+        resets.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        engine.search(task.goal + f" {task.source}", k=50)  # a query no cache has seen
+        searches.append(time.perf_counter() - t0)
+        plan = env.expert() or []
+        snap = None
+        for depth in range(12):
+            options = [a for a in env.actions() if a != "click[buy now]"] or env.actions()
+            action = plan[depth] if depth < len(plan) - 1 and rng.random() < 0.5 else \
+                rng.choice(options)
+            t0 = time.perf_counter()
+            done = env.step(action).done
+            steps.append(time.perf_counter() - t0)
+            if depth == 4:
+                snap = env.snapshot()
+            if done:
+                break
+        if snap is None:
+            continue
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            env.restore(snap)
+            fast.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        env.restore(Snapshot(snap.task, snap.actions))
+        slow.append(time.perf_counter() - t0)
+    table = Table(title=f"WebShop engine on {len(tasks)} test goals")
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_row("first load: catalogue, goals, search index (s)", f"{load_s:.2f}")
+    table.add_row("reset (ms, median)", f"{statistics.median(resets) * 1e3:.3f}")
+    table.add_row("search, 50 results, unseen query (ms, median)",
+                  f"{statistics.median(searches) * 1e3:.2f}")
+    table.add_row("steps / s (walk, searches included)", f"{len(steps) / sum(steps):.0f}")
+    if fast:
+        f_ms, s_ms = statistics.median(fast) * 1e3, statistics.median(slow) * 1e3
+        table.add_row("return to depth 5: restore (ms)", f"{f_ms:.4f}")
+        table.add_row("return to depth 5: reset + replay (ms)", f"{s_ms:.2f}")
+        table.add_row("restore vs replay", f"{s_ms / f_ms:,.0f}x")
+    print_table(console, table, machine=True)
 
 
 if __name__ == "__main__":
