@@ -84,3 +84,4 @@ parallel:
   task_timeout: null
   threads_per_worker: null
   gpus_per_worker: 0.0
+  batch_tasks: 1
