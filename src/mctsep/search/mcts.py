@@ -157,6 +157,9 @@ class MCTS:
         self.env_steps = 0
         self.policy_calls = 0
         self._memo: Memo | None = None
+        # asked once: a Protocol isinstance check walks its methods, and candidates are built
+        # at every step of every rollout
+        self._writes = isinstance(policy, GenerativePolicy)
 
     def search(self, task: Task) -> Tree:
         """The whole search of ``task``, each question answered by this search's policy."""
@@ -364,7 +367,7 @@ class MCTS:
         excluded = set(self.cfg.exclude_actions)
         offered = [a for a in self.env.actions() if a not in excluded]
         form = free_text_form(self.env)
-        if form is None or not isinstance(self.policy, GenerativePolicy):
+        if form is None or not self._writes:
             return offered
         replies = self._memo.proposals(state) if self._memo is not None else None
         if replies is None:
