@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from mctsep.archive import pack, round_adapter
 from mctsep.config import ConfigError, RunConfig
 from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
@@ -64,8 +65,12 @@ class Pipeline:
         say: Say = print,
         bars: Any = None,
         policy_factory: Callable[[Path | None], Any] | None = None,
+        archive: Path | None = None,
     ) -> None:
         self.cfg = cfg
+        # Packed after every stage (mctsep.archive): a run that outlives a session is committed
+        # from there and continued on another machine with `mctsep run --resume ARCHIVE`.
+        self.archive = archive
         # Builds the acting policy from an adapter folder; None: the HF model of cfg.policy.
         # Tests inject scripted policies here to exercise the stages around real training.
         self.policy_factory = policy_factory
@@ -107,16 +112,28 @@ class Pipeline:
         self.expert_rows_file()
         if loop.eval_base:
             self.evaluate(None, self.layout.eval_base, "base model")
+            self.pack()
         self.expert_sft()
+        self.pack()
         self.evaluate(self.layout.adapter(0), self.layout.eval(0), "after expert SFT")
+        self.pack()
         for i in range(1, loop.iterations + 1):
             self.search(i)
+            self.pack()
             self.sft_on_b(i)
             if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
                 self.evaluate(self.layout.adapter_sft(i), self.layout.eval_sft(i),
                               f"after SFT on B {i}")
+            self.pack()
             self.dpo_on_p(i)
+            self.pack()
             self.evaluate(self.layout.adapter(i), self.layout.eval(i), f"after iteration {i}")
+            self.pack()
+
+    def pack(self) -> None:
+        """Bring the archive up to date (nothing without one; unchanged files are skipped)."""
+        if self.archive is not None:
+            pack(self.layout.root, self.archive, say=self.say)
 
     # -- stages ------------------------------------------------------------------------------
 
@@ -136,7 +153,7 @@ class Pipeline:
         def logs(pending: Path) -> None:
             write_json(self.layout.iteration(0) / "sft_log.json", _log_history(pending), indent=1)
 
-        _adapter_stage(out, train, logs, "expert_sft")
+        _adapter_stage(out, train, logs, "expert_sft", self.cfg.train.adapter_dtype)
 
     def expert_rows_file(self) -> Path:
         """iter_0/expert_sft.jsonl, written once (D_expert does not change on resume)."""
@@ -169,9 +186,8 @@ class Pipeline:
         out = self.layout.search(i)
         if (out / "summary.json").exists():
             return
-        loop = self.cfg.loop
-        tasks = self.sample(self.source.tasks(loop.search_split), loop.search_tasks, f"s{i}")
-        self.say(f"iteration {i}: MCTS on {len(tasks)} {loop.search_split} tasks")
+        tasks = self.search_tasks(i)
+        self.say(f"iteration {i}: MCTS on {len(tasks)} {self.cfg.loop.search_split} tasks")
         adapter = self.layout.adapter(i - 1)
         cfg = self.cfg
         searcher = make_searcher(
@@ -214,7 +230,7 @@ class Pipeline:
             if rows:
                 write_json(log, _log_history(pending), indent=1)
 
-        _adapter_stage(out, train, logs, f"sft_{i}")
+        _adapter_stage(out, train, logs, f"sft_{i}", self.cfg.train.adapter_dtype)
 
     def dpo_on_p(self, i: int) -> None:
         from mctsep.train.dpo import train_dpo
@@ -253,7 +269,8 @@ class Pipeline:
                          f"({changed['to_right']} rows became right, {changed['to_wrong']} "
                          "wrong)")
 
-        _adapter_stage(out, train_on_p, logs_and_metrics, f"dpo_{i}")
+        _adapter_stage(out, train_on_p, logs_and_metrics, f"dpo_{i}",
+                       self.cfg.train.adapter_dtype)
 
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
         from mctsep.evaluate import evaluate
@@ -295,6 +312,20 @@ class Pipeline:
             return [t for t in tasks if t in chosen]  # in the split's order
         return tasks[: loop.eval_limit]
 
+    def search_tasks(self, i: int) -> list[Task]:
+        """Iteration ``i``'s tasks: a seeded sample of the search split, without the tasks of
+        iterations 1 .. i-1 where ``loop.unseen_search_tasks`` (recomputed, not read from disk:
+        the samples are a function of the config alone)."""
+        loop = self.cfg.loop
+        pool = self.source.tasks(loop.search_split)
+        if not loop.unseen_search_tasks:
+            return self.sample(pool, loop.search_tasks, f"s{i}")
+        for j in range(1, i + 1):
+            tasks = self.sample(pool, loop.search_tasks, f"s{j}")
+            searched = set(tasks)
+            pool = [t for t in pool if t not in searched]
+        return tasks
+
     def sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
         """A seeded sample, covering the task types evenly where the split allows."""
         return stratified(tasks, n, f"{self.cfg.loop.seed}:{salt}")
@@ -329,14 +360,17 @@ def split_by_task(
 
 
 def _adapter_stage(
-    final: Path, train: Callable[[Path], None], finish: Callable[[Path], None], name: str
+    final: Path, train: Callable[[Path], None], finish: Callable[[Path], None], name: str,
+    dtype: str | None = None,
 ) -> None:
-    """Train into ``.<final>.pending`` (unless a finished one is there), write the files that
-    depend on it with ``finish``, then rename it to ``final``: the stage's marker, written last."""
+    """Train into ``.<final>.pending`` (unless a finished one is there), round its weights to
+    ``dtype`` (``train.adapter_dtype``), write the files that depend on it with ``finish``, then
+    rename it to ``final``: the stage's marker, written last."""
     pending = final.with_name(f".{final.name}.pending")
     if not pending.exists():
         train(pending)  # the trainers rename a complete adapter folder into place
         failpoints.reached("adapter.saved")
+    round_adapter(pending, dtype)  # idempotent: a resumed stage rounds at most once
     finish(pending)
     failpoints.reached("adapter.logs")
     pending.rename(final)

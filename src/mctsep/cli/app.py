@@ -18,6 +18,7 @@ import typer
 from rich.console import Console
 
 from mctsep.cli import (
+    archive_cmd,
     audit_cmd,
     config_cmd,
     data_cmd,
@@ -38,6 +39,7 @@ app = typer.Typer(
 )
 app.add_typer(envs_cmd.app, name="envs")
 app.add_typer(data_cmd.app, name="data")
+app.add_typer(archive_cmd.app, name="archive")
 app.command("demo")(run_cmd.demo)
 app.command("run")(run_cmd.run)
 app.command("search")(search_cmd.search)

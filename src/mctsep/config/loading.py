@@ -36,6 +36,8 @@ INTRODUCED: dict[str, Any] = {
     "policy.proposal_temperature": 1.0,
     "policy.system_prompt": None,
     "loop.eval_sft_on_b": False,
+    "train.adapter_dtype": None,
+    "loop.unseen_search_tasks": False,
 }
 
 

@@ -183,6 +183,10 @@ class TrainConfig(Section):
     """
 
     lora_rank: int = Field(16, ge=1, description="LoRA rank on every linear layer (paper: 16).")
+    adapter_dtype: Literal["float16", "bfloat16"] | None = Field(None, description=(
+        "Round each trained adapter's weights to this dtype before anything uses it (None: as "
+        "trained, float32): a run meant to be committed (mctsep run --archive) then stores its "
+        "adapters bit for bit at half the size, and re-evaluates to its recorded numbers."))
     lora_alpha: float = Field(32, gt=0, description="LoRA alpha (ours: 2 x rank, the usual).")
     lora_dropout: float = Field(0.05, ge=0, lt=1, description="LoRA dropout (ours).")
     learning_rate: float = Field(5e-5, gt=0, description="Both stages (paper, single-modal).")
@@ -239,6 +243,9 @@ class LoopConfig(Section):
     search_split: str = Field("train", description="Split searched each iteration.")
     search_tasks: int = Field(10, ge=1, description=(
         "Tasks searched per iteration (a fresh stratified sample each)."))
+    unseen_search_tasks: bool = Field(True, description=(
+        "Each iteration samples only tasks no earlier iteration searched, so T iterations search "
+        "T x search_tasks distinct tasks (False: each iteration samples the whole split anew)."))
     eval_split: str = Field("valid_seen", description="Split evaluated after every stage.")
     eval_limit: int | None = Field(None, ge=1, description="N tasks of it (None: all).")
     eval_sample: Literal["first", "stratified"] = Field("first", description=(

@@ -1,0 +1,232 @@
+"""A run folder packed small enough to commit, and unpacked again to continue it elsewhere.
+
+Why: a session on this project's machines stops after three hours and the next may start on a
+fresh machine, so a run that takes longer lives in the repository (``results/<date>-<name>/``).
+A run folder holds megabytes of trees, episodes and rows (JSON, which gzip shrinks ~10x) and
+LoRA adapters in float32; the archive gzips every ``.json``/``.jsonl`` file and stores adapter
+weights in 16 bits. ``pack`` is incremental (a file whose size and mtime are unchanged since the
+last pack is not rewritten), so the pipeline packs after every stage at no cost; ``unpack``
+restores the run folder, adapters in the dtype they were trained in, so ``mctsep run --resume``
+continues it exactly where the archive stopped.
+
+Adapter precision: packing a float32 adapter to 16 bits rounds it, so a stage re-evaluated from
+the archive could differ in a close decision from the run's own evaluation. A run meant to be
+archived sets ``train.adapter_dtype`` (float16 in configs/webshop_cpu.yaml and
+configs/alfworld_reference.yaml): its adapters are rounded when trained, before anything uses
+them, and the archive then stores them bit for bit. The manifest says which files were rounded.
+
+Not archived: hidden files (locks, a stage's ``.pending`` or ``.tmp`` folder: a half-finished
+stage is redone on resume) and ``report/`` (``mctsep report`` draws it again from the files).
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mctsep.core.atomic import write_json
+from mctsep.core.errors import UserError
+from mctsep.core.files import read_json
+
+MANIFEST = "ARCHIVE.json"
+FORMAT = 1
+ADAPTER_FILE = "adapter_model.safetensors"
+SKIPPED_DIRS = ("report",)
+GZIPPED = (".json", ".jsonl")
+SIXTEEN_BITS = ("float16", "bfloat16")
+FLOAT_CODES = {"F64": "float64", "F32": "float32", "F16": "float16", "BF16": "bfloat16"}
+
+
+class ArchiveError(UserError):
+    """A folder that is not an archive, or an archive that cannot be unpacked where asked."""
+
+
+@dataclass(frozen=True)
+class PackResult:
+    written: int  # files (re)written this time
+    unchanged: int  # files the last pack already holds
+    removed: int  # stored files whose source is gone
+    bytes: int  # the archive's size after packing
+
+
+def is_archive(folder: Path) -> bool:
+    return (Path(folder) / MANIFEST).is_file()
+
+
+def _sources(run: Path) -> list[Path]:
+    """Every file of ``run`` to archive, in a fixed order."""
+    found = []
+    for path in sorted(run.rglob("*")):
+        rel = path.relative_to(run)
+        if not path.is_file() or any(p.startswith(".") for p in rel.parts):
+            continue
+        if rel.parts[0] in SKIPPED_DIRS:
+            continue
+        found.append(path)
+    return found
+
+
+def _stored_name(rel: str) -> str:
+    return f"{rel}.gz" if rel.endswith(GZIPPED) else rel
+
+
+def _tmp(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp")
+
+
+def _gzip(src: Path, dst: Path) -> None:
+    tmp = _tmp(dst)
+    # mtime=0: the same file packs to the same bytes, so git sees no change where none is
+    with src.open("rb") as fin, open(tmp, "wb") as raw, \
+            gzip.GzipFile(fileobj=raw, mode="wb", mtime=0, filename="") as fout:
+        shutil.copyfileobj(fin, fout)
+    tmp.replace(dst)
+
+
+def _gunzip(src: Path, dst: Path) -> None:
+    tmp = _tmp(dst)
+    with gzip.open(src, "rb") as fin, open(tmp, "wb") as fout:
+        shutil.copyfileobj(fin, fout)
+    tmp.replace(dst)
+
+
+def _copy(src: Path, dst: Path) -> None:
+    tmp = _tmp(dst)
+    shutil.copyfile(src, tmp)
+    tmp.replace(dst)
+
+
+def tensor_dtypes(path: Path) -> set[str]:
+    """The dtypes of a safetensors file's floating tensors ('float32', ...)."""
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as fh:
+        codes = {fh.get_slice(k).get_dtype() for k in fh.keys()}  # noqa: SIM118
+    return {FLOAT_CODES[c] for c in codes if c in FLOAT_CODES}
+
+
+def cast_safetensors(src: Path, dst: Path, dtype: str) -> None:
+    """``src``'s tensors with every floating one cast to ``dtype``, written to ``dst``
+    atomically (``src`` may be ``dst``)."""
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    target = getattr(torch, dtype)
+    tensors = load_file(str(src))
+    cast = {k: v.to(target) if v.is_floating_point() else v for k, v in tensors.items()}
+    tmp = _tmp(dst)
+    save_file({k: v.contiguous() for k, v in cast.items()}, str(tmp), metadata={"format": "pt"})
+    tmp.replace(dst)
+
+
+def round_adapter(folder: Path, dtype: str | None) -> bool:
+    """Round an adapter folder's weights to ``dtype`` in place (None: leave them); True when
+    anything changed. Idempotent, so a resumed stage may call it again."""
+    if dtype is None:
+        return False
+    path = Path(folder) / ADAPTER_FILE
+    if tensor_dtypes(path) <= {dtype}:
+        return False
+    cast_safetensors(path, path, dtype)
+    return True
+
+
+def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
+         say: Callable[[str], None] | None = None) -> PackResult:
+    """Bring archive ``dest`` up to date with run folder ``run``."""
+    run, dest = Path(run), Path(dest)
+    if adapter_dtype not in SIXTEEN_BITS:
+        raise ArchiveError(f"adapter_dtype={adapter_dtype!r}: choose float16 or bfloat16")
+    if not run.is_dir():
+        raise ArchiveError(f"run folder not found: {run} (pass the --out folder of a run)")
+    if dest.exists() and any(dest.iterdir()) and not is_archive(dest):
+        raise ArchiveError(f"{dest} exists and is not an mctsep archive (no {MANIFEST}): "
+                           "choose an empty or new folder")
+    old: dict[str, Any] = read_json(dest / MANIFEST, dict)["files"] if is_archive(dest) else {}
+    files: dict[str, Any] = {}
+    written = unchanged = 0
+    for src in _sources(run):
+        rel = src.relative_to(run).as_posix()
+        stat = src.stat()
+        entry: dict[str, Any] = {"stored": _stored_name(rel), "size": stat.st_size,
+                                 "mtime_ns": stat.st_mtime_ns}
+        before = old.get(rel)
+        target = dest / entry["stored"]
+        if (before and before["size"] == entry["size"] and before["mtime_ns"] == entry["mtime_ns"]
+                and target.is_file()):
+            files[rel] = before
+            unchanged += 1
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if src.name == ADAPTER_FILE:
+            dtypes = tensor_dtypes(src)
+            entry["dtype"] = "/".join(sorted(dtypes))
+            if dtypes <= set(SIXTEEN_BITS):
+                _copy(src, target)
+            else:
+                cast_safetensors(src, target, adapter_dtype)
+                entry["rounded_to"] = adapter_dtype  # lossy: see the module docstring
+        elif rel.endswith(GZIPPED):
+            _gzip(src, target)
+        else:
+            _copy(src, target)
+        files[rel] = entry
+        written += 1
+    stored = {e["stored"] for e in files.values()}
+    removed = 0
+    for rel, entry in old.items():
+        if rel not in files and entry["stored"] not in stored:
+            (dest / entry["stored"]).unlink(missing_ok=True)
+            removed += 1
+    write_json(dest / MANIFEST, {"format": FORMAT, "run": str(run), "files": files}, indent=1)
+    size = sum((dest / e["stored"]).stat().st_size for e in files.values())
+    if say is not None and written + removed:
+        say(f"archived {run} -> {dest}: {written} files written, {unchanged} unchanged, "
+            f"{size / 2**20:.1f} MB")
+    return PackResult(written, unchanged, removed, size)
+
+
+def recorded_run(dest: Path) -> Path:
+    """The run folder an archive was packed from (relative paths are the packer's cwd's)."""
+    return Path(read_json(Path(dest) / MANIFEST, dict)["run"])
+
+
+def unpack(dest: Path, run: Path) -> int:
+    """Restore run folder ``run`` from archive ``dest``; returns the files written.
+
+    A file the run folder already holds, as new as the packed one or newer, is kept: a run
+    folder that went on after the last pack (the same machine) is never set back. Adapters come
+    back in the dtype they were trained in.
+    """
+    dest, run = Path(dest), Path(run)
+    if not is_archive(dest):
+        raise ArchiveError(f"{dest} is not an mctsep archive (no {MANIFEST}): pack one with "
+                           "`mctsep archive pack RUN DEST`")
+    manifest = read_json(dest / MANIFEST, dict)
+    if manifest.get("format") != FORMAT:
+        raise ArchiveError(f"{dest / MANIFEST}: archive format {manifest.get('format')!r}, this "
+                           f"mctsep reads format {FORMAT}: unpack it with the mctsep that wrote it")
+    written = 0
+    for rel, entry in manifest["files"].items():
+        src, target = dest / entry["stored"], run / rel
+        if not src.is_file():
+            raise ArchiveError(f"{src} is listed in {MANIFEST} but missing: the archive is "
+                               "incomplete (check it out again, or pack it again from the run)")
+        if target.is_file() and target.stat().st_mtime_ns >= entry["mtime_ns"]:
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if "rounded_to" in entry:
+            cast_safetensors(src, target, entry["dtype"])
+        elif entry["stored"] != rel:
+            _gunzip(src, target)
+        else:
+            _copy(src, target)
+        # the packed mtime back, so the next pack sees the file unchanged and rewrites nothing
+        os.utime(target, ns=(entry["mtime_ns"], entry["mtime_ns"]))
+        written += 1
+    return written
