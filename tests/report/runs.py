@@ -24,8 +24,12 @@ from mctsep.search.tree import Tree
 from tests.search.fakes import TASK, FakeEnv, FakePolicy
 
 TASKS_PER_TYPE = 3  # 18 tasks per evaluation
-# Wins per stage out of 18; the overall success rates are 2/18, 9/18, 15/18 -> 0.11, 0.50, 0.83.
-WINS = {"base": 2, "iter_0": 9, "iter_1": 15}
+# Wins per stage out of 18; the overall success rates are 2/18, 9/18, 15/18 -> 0.11, 0.50, 0.83,
+# and 12/18 -> 0.67 after SFT on B, before DPO (iter_1/eval_sft, where a run writes it).
+WINS = {"base": 2, "iter_0": 9, "iter_1_sft": 12, "iter_1": 15}
+# A WebShop-like run: (wins out of 10, reward of a lost episode) per stage.
+SHOP_TYPES = ("beauty", "electronics", "fashion", "garden", "grocery")
+SHOP = {"base": (1, 0.2), "iter_0": (3, 0.4), "iter_1_sft": (4, 0.5), "iter_1": (6, 0.6)}
 GOOD = {"go a": 3.0, "take key": 3.0, "open door": 3.0}
 MISLEADING = {"go b": 2.0, "go a": 1.5, "take key": 3.0, "open door": 3.0}
 
@@ -46,6 +50,17 @@ def eval_report(stage: str) -> dict[str, Any]:
     return summarise(episodes(WINS[stage]), {"model": "SmolLM2-135M-Instruct", "stage": stage,
                                              "split": "valid_seen", "max_steps": 50,
                                              "attempts": 1})
+
+
+def shop_report(stage: str, metric: str | None = "reward") -> dict[str, Any]:
+    """A WebShop-like eval.json: 2 goals per category, lost ones with partial rewards that
+    differ, so the reward's interval is not a point. ``metric`` None: meta written without it."""
+    wins, partial = SHOP[stage]
+    eps = [Episode(f"{t}-{j}", t, k < wins, 6 + k, 1.0 if k < wins else partial * (1 + k % 2) / 2)
+           for k, (t, j) in enumerate((t, j) for t in SHOP_TYPES for j in range(2))]
+    meta = {"model": "SmolLM2-135M-Instruct", "stage": stage, "split": "test", "max_steps": 15,
+            "attempts": 1}
+    return summarise(eps, meta if metric is None else {**meta, "metric": metric}, SHOP_TYPES)
 
 
 def sft_log(steps: int = 60, start: float = 2.4) -> list[dict[str, Any]]:
@@ -97,8 +112,9 @@ def write_search(folder: Path, weights: dict[str, float], extra_tasks: int = 5) 
     return tree
 
 
-def full_run(root: Path) -> Path:
-    """A run that finished iteration 1 and stopped inside iteration 2 (search and SFT only)."""
+def full_run(root: Path, eval_sft: bool = False) -> Path:
+    """A run that finished iteration 1 and stopped inside iteration 2 (search and SFT only);
+    ``eval_sft``: with iteration 1's evaluation after SFT on B (``loop.eval_sft_on_b``)."""
     layout = RunLayout(root)
     root.mkdir(parents=True, exist_ok=True)
     layout.config.write_text("env: alfworld\nsearch:\n  preset: tiny\ntrain:\n  iterations: 3\n")
@@ -115,10 +131,28 @@ def full_run(root: Path) -> Path:
     _json(it1 / "preference.json", {"before": {"accuracy": 0.55, "margin": 0.01},
                                     "after": {"accuracy": 0.875, "margin": 0.42}, "rows": 16})
     _json(layout.eval(1) / "eval.json", eval_report("iter_1"))
+    if eval_sft:
+        _json(layout.eval_sft(1) / "eval.json", eval_report("iter_1_sft"))
     it2 = layout.iteration(2)
     write_search(layout.search(2), MISLEADING, extra_tasks=3)
     _json(it2 / "sft_log.json", sft_log(20, 0.8))
     _json(it2 / "dpo_log.json", dpo_log(10, accuracies=False))  # a log without accuracies
+    return root
+
+
+def shop_run(root: Path, metric: str | None = "reward") -> Path:
+    """A finished one-iteration WebShop run, evaluated after SFT on B too (``metric``: what the
+    eval.json files say their headline is; None: files written before meta carried it)."""
+    layout = RunLayout(root)
+    root.mkdir(parents=True, exist_ok=True)
+    layout.config.write_text("env:\n  name: webshop\nloop:\n  eval_sft_on_b: true\n")
+    _json(layout.eval_base / "eval.json", shop_report("base", metric))
+    _json(layout.eval(0) / "eval.json", shop_report("iter_0", metric))
+    write_search(layout.search(1), GOOD)
+    _json(layout.iteration(1) / "preference.json", {"before": {"accuracy": 0.5},
+                                                    "after": {"accuracy": 0.75}, "rows": 8})
+    _json(layout.eval_sft(1) / "eval.json", shop_report("iter_1_sft", metric))
+    _json(layout.eval(1) / "eval.json", shop_report("iter_1", metric))
     return root
 
 

@@ -15,7 +15,7 @@ from mctsep.config import ConfigError
 from mctsep.envs.alfworld import PAPER_ROWS
 from mctsep.report import build_report
 from mctsep.report.html import markdown_to_html
-from tests.report.runs import eval_report, full_run
+from tests.report.runs import eval_report, full_run, shop_report, shop_run
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -152,3 +152,80 @@ def test_markdown_to_html_escapes_and_keeps_dash_rows() -> None:
     assert "<strong>T</strong> &lt;x&gt;" in out
     assert out.count("<tr>") == 3  # header + the all-dash row + one more
     assert "&lt;b&gt;" in out
+
+
+# --- the evaluation after SFT on B (w/o DPO) and reward-metric environments --------------------
+
+
+def section(html: str, key: str) -> str:
+    return html.split(f"<section id=\"{key}\">")[1].split("</section>")[0]
+
+
+def row_names(html: str) -> list[str]:
+    """The first cell of every row of the first table in ``html``."""
+    body = html.split("<tbody>")[1].split("</tbody>")[0]
+    rows = re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S)
+    return [re.sub(r"<.*?>", "", row.split("</td>")[0]) for row in rows]
+
+
+def test_the_eval_after_sft_on_b_is_reported_before_the_iterations_final_eval(
+    tmp_path: Path,
+) -> None:
+    html = html_of(build_report(full_run(tmp_path / "run", eval_sft=True)).parent)
+    evaluation = section(html, "evaluation")
+    stages = re.findall(r"<h3>(.*?)</h3>", evaluation)
+    assert stages[:4] == ["base", "iter_0 (expert SFT)", "iter_1 after SFT on B (w/o DPO)",
+                          "iter_1"]
+    sft_table = evaluation.split("<h3>iter_1 after SFT on B (w/o DPO)</h3>")[1].split("<h3>")[0]
+    assert "<td>0.67</td>" in sft_table  # 12/18, its own numbers, not iter_1's 0.83
+    comparison = evaluation.split("<h3>Comparison")[1]
+    assert comparison.index("mctsep iter_1 after SFT on B (w/o DPO)") < comparison.index(
+        "mctsep iter_1</strong>")
+    assert comparison.count("<tr class=\"ours\">") == 12  # 4 stages x 3 rows
+    status = row_names(section(html, "status"))
+    assert status == ["base", "iter_0 (expert SFT)", "iter_1 after SFT on B (w/o DPO)",
+                      "iter_1", "iter_2"]
+
+
+@pytest.fixture(scope="module")
+def shop_html(tmp_path_factory: pytest.TempPathFactory) -> str:
+    root = shop_run(tmp_path_factory.mktemp("shop") / "run")
+    return html_of(build_report(root).parent)
+
+
+def test_a_reward_run_leads_with_reward_x_100_and_its_interval(shop_html: str) -> None:
+    evaluation = section(shop_html, "evaluation")
+    final = evaluation.split("<h3>iter_1</h3>")[1].split("<h3>")[0]
+    assert row_names(final)[:4] == ["tasks", "mean reward x 100", "95% CI (reward)",
+                                    "success rate"]
+    overall = shop_report("iter_1")["overall"]
+    lo, hi = overall["progress_ci95"]
+    assert f"<td>{100 * overall['mean_progress']:.1f}</td>" in final  # 78.0
+    assert f"<td>{100 * lo:.1f}-{100 * hi:.1f}</td>" in final
+    assert "<td>0.60</td>" in final  # success beside it
+    sft = evaluation.split("<h3>iter_1 after SFT on B (w/o DPO)</h3>")[1].split("<h3>")[0]
+    assert f"<td>{100 * shop_report('iter_1_sft')['overall']['mean_progress']:.1f}</td>" in sft
+    comparison = evaluation.split("<h3>Comparison")[1]
+    ours = comparison[comparison.index("mctsep iter_1</strong>"):]
+    assert ours.index(">reward x 100</td>") < ours.index(">success</td>")
+    assert "MCTS-EP w/o DPO (paper)" in comparison and "<td>68.0</td>" in comparison
+    assert "normal 95% interval of the mean reward" in evaluation
+    assert "Paper rows: test (200 episodes" in comparison
+
+
+def test_a_reward_run_written_before_meta_named_the_metric_still_leads_with_reward(
+    tmp_path: Path,
+) -> None:
+    html = html_of(build_report(shop_run(tmp_path / "run", metric=None)).parent)
+    final = section(html, "evaluation").split("<h3>iter_1</h3>")[1].split("<h3>")[0]
+    assert row_names(final)[1:3] == ["mean reward x 100", "95% CI (reward)"]
+
+
+def test_an_alfworld_run_shows_no_reward(built_run: Path) -> None:
+    evaluation = section(html_of(built_run), "evaluation")
+    assert "reward" not in evaluation
+    final = evaluation.split("<h3>iter_1</h3>")[1].split("<h3>")[0]
+    assert row_names(final) == ["tasks", "success rate", "95% CI", "steps (all tasks)",
+                                "steps (successes)"]
+    assert "Error bars: Wilson 95% interval of the success rate." in evaluation
+    assert "after SFT on B" not in html_of(built_run)  # no eval_sft/: no such stage

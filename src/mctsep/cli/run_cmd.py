@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import typer
 from rich.console import Console
@@ -22,6 +22,10 @@ from mctsep.config import (
     demo_config,
 )
 from mctsep.core.layout import RunLayout
+from mctsep.evaluate.tables import reward_cell, reward_ci_cell, success_ci_cell
+
+if TYPE_CHECKING:  # the report's reader is imported when the table is drawn
+    from mctsep.report.data import Run, Stage
 
 console = Console()
 
@@ -44,16 +48,31 @@ def run(
         None, help="An existing Ray cluster ('auto' or host:port); default: a local Ray."
     ),
     force: bool = typer.Option(False, "--force", help="Empty --out first and start over."),
+    archive: Path | None = typer.Option(
+        None, "--archive", help="Also pack the run into this folder after every stage (gzipped "
+        "files, 16-bit adapters: small enough to commit); --resume ARCHIVE continues it."),
 ) -> None:
     """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
 
     With --resume, only parallel.* may change (--workers, --ray-address, --set parallel.X=...):
     where the searches run does not change what they find, so a run started on a laptop can be
-    continued on a cluster."""
+    continued on a cluster. --resume ARCHIVE (a folder `--archive` wrote) unpacks the run into
+    --out (default: the folder it was packed from), continues it, and keeps packing into
+    ARCHIVE."""
     scale = {"parallel.workers": workers, "parallel.ray_address": ray_address}
     if resume is not None:
+        from mctsep.archive import is_archive, recorded_run, unpack
         from mctsep.pipeline import load_config
 
+        if is_archive(resume):
+            archive = archive or resume
+            target = out or recorded_run(resume)
+            written = unpack(resume, target)
+            console.print(f"unpacked {resume} -> {target} ({written} files)", highlight=False)
+            resume = target
+        elif out is not None:
+            raise ConfigError("--resume DIR continues DIR in place: drop --out (it names where "
+                              "to unpack only when DIR is an archive)")
         if config is not None or preset is not None or env or model or iterations:
             raise ConfigError("--resume continues a run with its own config.yaml: drop --config, "
                               "--preset, --env, --model and --iterations (or start a new --out)")
@@ -77,10 +96,10 @@ def run(
             "policy.model": model, "loop.iterations": iterations, **scale,
         })
         root = out
-    execute(cfg, root, force=force)
+    execute(cfg, root, force=force, archive=archive)
 
 
-def execute(cfg: RunConfig, root: Path, force: bool = False) -> None:
+def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | None = None) -> None:
     """Check everything cheap, claim the folder (its settings, one writer), then run."""
     from mctsep.core.folder import ensure_writable
     from mctsep.pipeline import Pipeline
@@ -90,7 +109,7 @@ def execute(cfg: RunConfig, root: Path, force: bool = False) -> None:
     ensure_writable(root)
     with task_progress(console) as bars:
         say = lambda m: bars.console.print(m, highlight=False)  # noqa: E731
-        pipeline = Pipeline(cfg, root, say=say, bars=bars)  # validates before writing
+        pipeline = Pipeline(cfg, root, say=say, bars=bars, archive=archive)  # validates first
         with claim(root, "run", run_settings(cfg), force=force):
             pipeline.run()
     print_table(console, stage_table(root))
@@ -104,41 +123,64 @@ def execute(cfg: RunConfig, root: Path, force: bool = False) -> None:
                   highlight=False)
 
 
+REWARD_COLUMNS = ("reward x 100", "95% CI (reward)")  # before success where the headline is one
+
+
 def stage_table(root: Path) -> Table:
-    """Success rate and steps of every evaluated stage, side by side, from the run's files."""
-    layout = RunLayout(root)
-    stages = [("base model", layout.eval_base)]
-    for i in layout.iterations():
-        label = "after expert SFT" if i == 0 else f"after MCTS-EP iteration {i}"
-        stages.append((label, layout.eval(i)))
+    """Every evaluated stage side by side, from the run's files (read as the report reads them,
+    so a damaged file leaves its row out instead of hiding the table): success rate and steps,
+    led by the mean reward x 100 and its 95% interval where the run's headline is a reward."""
+    from mctsep.report.data import load_run
+
+    run = load_run(root)
+    reward = run.metric == "reward"
     table = Table(title=f"measured on this machine ({root})")
-    for col in ("stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)",
-                "|B|", "|P|", "held-out pref. acc."):
+    columns = ("stage", "tasks", *(REWARD_COLUMNS if reward else ()), "success", "95% CI",
+               "steps (all)", "steps (won)", "|B|", "|P|", "held-out pref. acc.")
+    for col in columns:
         table.add_column(col, justify="left" if col == "stage" else "right")
-    for i, (label, folder) in enumerate(stages):
-        path = folder / "eval.json"
-        if not path.exists():
+    for stage in run.stages:
+        if stage.report is None:
             continue
-        o = json.loads(path.read_text())["overall"]
-        b = p = acc = "-"
-        it = i - 1  # stages[0] is the base model; stages[1] is iter_0
-        summary = layout.search(it) / "summary.json" if it >= 1 else None
-        if summary is not None and summary.exists():
-            rows = json.loads(summary.read_text())
-            b = str(sum(r["trajectories"] for r in rows))
-            p = str(sum(r["pairs"] for r in rows))
-        pref = layout.iteration(it) / "preference.json" if it >= 1 else None
-        if pref is not None and pref.exists():
-            data = json.loads(pref.read_text())
-            if data.get("before") and data.get("after"):
-                acc = f"{data['before']['accuracy']:.2f} -> {data['after']['accuracy']:.2f}"
-        won = o["steps_successes"]
+        o = stage.report["overall"]
+        won = o.get("steps_successes")
         table.add_row(
-            label, str(o["tasks"]), f"{o['success_rate']:.2f}",
-            f"{o['success_ci95'][0]:.2f}-{o['success_ci95'][1]:.2f}", f"{o['steps_all']:.1f}",
-            "-" if won is None else f"{won:.1f}", b, p, acc,
+            summary_label(stage), str(o["tasks"]),
+            *((reward_cell(o), reward_ci_cell(o)) if reward else ()),
+            f"{o['success_rate']:.2f}", success_ci_cell(o), f"{o['steps_all']:.1f}",
+            "-" if won is None else f"{won:.1f}", *_search_cells(run, stage),
         )
     return table
+
+
+def summary_label(stage: Stage) -> str:
+    """A stage as the run's summary names it: what the policy had been through."""
+    if stage.iteration is None:
+        return "base model"
+    if stage.iteration == 0:
+        return "after expert SFT"
+    if stage.before_dpo:
+        return f"after SFT on B, iteration {stage.iteration} (w/o DPO)"
+    return f"after MCTS-EP iteration {stage.iteration}"
+
+
+def _search_cells(run: Run, stage: Stage) -> tuple[str, str, str]:
+    """|B|, |P| and held-out preference accuracy of an iteration's final stage; "-" elsewhere
+    (before DPO, the pairs have not been trained on yet)."""
+    it = next((i for i in run.iterations if i.index == stage.iteration), None)
+    if it is None or it.index == 0 or stage.before_dpo:
+        return "-", "-", "-"
+    b, p = ("-" if n is None else str(n) for n in (it.b, it.p))
+    return b, p, _held_out_accuracy(it.preference)
+
+
+def _held_out_accuracy(pref: dict[str, Any] | None) -> str:
+    """Held-out preference accuracy before -> after DPO (preference.json), "-" if not known."""
+    before, after = ((pref or {}).get(k) or {} for k in ("before", "after"))
+    values = [before.get("accuracy"), after.get("accuracy")]
+    if not all(isinstance(v, int | float) for v in values):
+        return "-"
+    return f"{values[0]:.2f} -> {values[1]:.2f}"
 
 
 def demo(

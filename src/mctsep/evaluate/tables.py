@@ -85,6 +85,37 @@ def _fmt(value: float | None, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+METRICS = ("success", "reward")
+
+
+def metric_of(report: dict[str, Any], default: str = "success") -> str:
+    """The headline an eval.json names in ``meta.metric`` ("success" or "reward"), or
+    ``default`` where it names none: files written before meta carried it, or damaged ones."""
+    meta = report.get("meta")
+    metric = meta.get("metric") if isinstance(meta, dict) else None
+    return metric if metric in METRICS else default
+
+
+def reward_cell(group: dict[str, Any]) -> str:
+    """Mean final reward x 100, one decimal: how WebShop's peers print their score."""
+    value = group.get("mean_progress")
+    return _fmt(None if value is None else 100 * value, 1)
+
+
+def reward_ci_cell(group: dict[str, Any]) -> str:
+    """The normal 95% interval of the mean reward, x 100 ("-" in files written without it)."""
+    if "progress_ci95" not in group:
+        return "-"
+    lo, hi = group["progress_ci95"]
+    return f"{100 * lo:.1f}-{100 * hi:.1f}"
+
+
+def success_ci_cell(group: dict[str, Any]) -> str:
+    """The Wilson 95% interval of the success rate."""
+    lo, hi = group["success_ci95"]
+    return f"{lo:.2f}-{hi:.2f}"
+
+
 def markdown_table(report: dict[str, Any]) -> str:
     """Success rate and steps per task type, in the paper's column order, with 95% intervals."""
     types = columns_of(report)
@@ -100,12 +131,11 @@ def markdown_table(report: dict[str, Any]) -> str:
     out = f"**Evaluation** ({title}; one attempt per task)\n\n" if title else ""
     out += head
     out += row("tasks", lambda g: str(g["tasks"]))
-    if meta.get("metric") == "reward":  # WebShop's score: mean final reward x 100, as peers
-        out += row("mean reward x 100", lambda g: _fmt(100 * g["mean_progress"], 1))
-        out += row("95% CI (reward)", lambda g: "-" if "progress_ci95" not in g else
-                   f"{100 * g['progress_ci95'][0]:.1f}-{100 * g['progress_ci95'][1]:.1f}")
+    if metric_of(report) == "reward":  # WebShop's score: mean final reward x 100, as peers
+        out += row("mean reward x 100", reward_cell)
+        out += row("95% CI (reward)", reward_ci_cell)
     out += row("success rate", lambda g: _fmt(g["success_rate"]))
-    out += row("95% CI", lambda g: f"{g['success_ci95'][0]:.2f}-{g['success_ci95'][1]:.2f}")
+    out += row("95% CI", success_ci_cell)
     out += row("steps (all tasks)", lambda g: _fmt(g["steps_all"], 1))
     out += row("steps (successes)", lambda g: _fmt(g["steps_successes"], 1))
     return out
@@ -132,7 +162,7 @@ def comparison_table(
     metrics = [("success", "success_rate", "success", 1, 2),
                ("steps (all)", "steps_all", "steps", 1, 1),
                ("steps (won)", "steps_successes", None, 1, 1)]
-    if meta.get("metric") == "reward":
+    if metric_of(report) == "reward":
         metrics.insert(0, ("reward x 100", "mean_progress", "reward", 100, 1))
     for metric, key, _, scale, digits in metrics:
         cells = [_fmt(None if g[key] is None else scale * g[key], digits) if g else "-"

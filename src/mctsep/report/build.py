@@ -15,7 +15,7 @@ from typing import Any
 from mctsep import __version__
 from mctsep.core.atomic import atomic_open
 from mctsep.evaluate.tables import comparison_table, markdown_table
-from mctsep.report.data import Iteration, Run, load_run
+from mctsep.report.data import Iteration, Run, Stage, load_run
 from mctsep.report.html import esc, markdown_to_html, note, page, parse_markdown_table, table
 from mctsep.report.html import yes_no as yn
 from mctsep.report.plots import Plot, draw_all
@@ -111,26 +111,32 @@ def _header(run: Run) -> str:
 
 def _status(run: Run) -> str:
     """What exists for each stage: a partial run shows where it stopped."""
-    rows = []
-    for stage in run.stages:
-        it = next((i for i in run.iterations if i.name == stage.name), None)
-        sft = "-" if it is None else yn(it.sft_log is not None)
-        if it is None or it.index == 0:  # base and iter_0 (imitation only): no search, no DPO
-            search = dpo = preference = trees = "-"
-        else:
-            search = yn(it.summary is not None or bool(it.trees))
-            dpo, preference = yn(it.dpo_log is not None), yn(it.preference is not None)
-            trees = str(len(it.trees))
-        rows.append([esc(stage.label), yn(stage.report is not None), search, sft, dpo,
-                     preference, trees])
+    rows = [[esc(stage.label), yn(stage.report is not None), *_stage_files(run, stage)]
+            for stage in run.stages]
     return _section("status", table(
         ["stage", "eval.json", "search", "sft_log", "dpo_log", "preference", "trees"], rows,
         raw=True, css="marks"))
 
 
+def _stage_files(run: Run, stage: Stage) -> list[str]:
+    """The search, sft_log, dpo_log, preference and trees marks of one status row.
+
+    An iteration's files go on its final stage's row; the row of its evaluation after SFT on B
+    shows only that eval.json, so no file is counted twice.
+    """
+    it = next((i for i in run.iterations if i.index == stage.iteration), None)
+    if it is None or stage.before_dpo:
+        return ["-"] * 5
+    sft = yn(it.sft_log is not None)
+    if it.index == 0:  # iter_0 (imitation only): no search, no DPO
+        return ["-", sft, "-", "-", "-"]
+    return [yn(it.summary is not None or bool(it.trees)), sft, yn(it.dpo_log is not None),
+            yn(it.preference is not None), str(len(it.trees))]
+
+
 def _evaluation(run: Run, plot: Plot) -> str:
     parts = [_figure(plot)]
-    stages = [s for s in run.stages if s.report and s.report.get("overall")]
+    stages = run.evaluated()
     if not stages:
         return _section("evaluation", *parts)
     for stage in stages:
@@ -168,8 +174,9 @@ def _comparison(stages: list[Any], published: Any = (), published_split: str = "
         body.append([cell, esc(metric), *(esc(v) for v in values)])
     classes = ["ours"] * len(ours) + [""] * len(paper)
     return (table([header[0], header[5], *header[6:]], body, classes, raw=True)
-            + note("Paper rows: ALFWorld valid_unseen; Reflexion uses several attempts. Ours: "
-                   "one greedy attempt per task on the split named in each row."))
+            + note(f"Paper rows: {published_split or 'as published'}; model and attempts "
+                   "under each method's name. Ours: one greedy attempt per task on the split "
+                   "named in each row."))
 
 
 def _data(run: Run, plot: Plot) -> str:

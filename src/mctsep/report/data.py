@@ -11,23 +11,36 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from mctsep.config import ConfigError
 from mctsep.core.errors import EnvError
 from mctsep.core.layout import RunLayout
+from mctsep.evaluate.tables import metric_of
+
+if TYPE_CHECKING:  # the registry is imported where a run's environment is looked up
+    from mctsep.envs.registry import EnvSpec
 
 
 @dataclass
 class Stage:
-    """One evaluated policy: the base model, iter_0 (after expert SFT), iter_i (after MCTS-EP)."""
+    """One evaluated policy: the base model, iter_0 (after expert SFT), iter_i after SFT on B
+    (``before_dpo``: the paper's "w/o DPO" ablation, where ``loop.eval_sft_on_b`` wrote it) and
+    iter_i (after MCTS-EP). ``iteration`` is None for the base model."""
 
     name: str
     label: str
     eval_path: Path
     report: dict[str, Any] | None
+    iteration: int | None = None
+    before_dpo: bool = False
+
+    @property
+    def metric(self) -> str:
+        """The stage's headline, "success" or "reward" (``load_run`` fills in the fallback)."""
+        return metric_of(self.report or {})
 
 
 @dataclass
@@ -59,6 +72,16 @@ class Run:
     iterations: list[Iteration]
     problems: list[str] = field(default_factory=list)
 
+    def evaluated(self) -> list[Stage]:
+        """The stages with an evaluation to show, in the run's order."""
+        return [s for s in self.stages if s.report and s.report.get("overall")]
+
+    @property
+    def metric(self) -> str:
+        """"reward" where an evaluated stage leads with the reward, else "success": one run
+        plays one environment, so its plots and tables lead with one headline."""
+        return "reward" if any(s.metric == "reward" for s in self.evaluated()) else "success"
+
     @property
     def env_name(self) -> str | None:
         """The environment named in config.yaml (``env: {name: ...}``, or a bare ``env: name``)."""
@@ -71,17 +94,21 @@ class Run:
             env = env.get("name", "alfworld")  # EnvConfig's default name
         return env if isinstance(env, str) else None
 
-    def published(self) -> tuple[tuple[dict[str, Any], ...], str]:
-        """The environment's published rows and their split, for comparisons (none if unknown)."""
+    def spec(self) -> EnvSpec | None:
+        """The registered environment config.yaml names (None when it names none known here)."""
         from mctsep.envs import registry
 
         if self.env_name is None:
-            return (), ""
+            return None
         try:
-            spec = registry.get(self.env_name)
+            return registry.get(self.env_name)
         except EnvError:
-            return (), ""
-        return spec.published, spec.published_split
+            return None
+
+    def published(self) -> tuple[tuple[dict[str, Any], ...], str]:
+        """The environment's published rows and their split, for comparisons (none if unknown)."""
+        spec = self.spec()
+        return ((), "") if spec is None else (spec.published, spec.published_split)
 
 
 def check_run_dir(root: Path) -> RunLayout:
@@ -99,7 +126,26 @@ def check_run_dir(root: Path) -> RunLayout:
     return layout
 
 
+def stages_of(layout: RunLayout) -> list[Stage]:
+    """Every stage in the order the loop evaluates them, reports not read yet.
+
+    An iteration's evaluation after SFT on B comes before its final one (after DPO) and is listed
+    only where its eval.json exists: the loop writes it only with ``loop.eval_sft_on_b``, so a
+    missing one is a choice, not a stage still to come.
+    """
+    stages = [Stage("base", "base", layout.eval_base / "eval.json", None)]
+    for i in layout.iterations():
+        sft = layout.eval_sft(i) / "eval.json"
+        if i >= 1 and sft.exists():
+            stages.append(Stage(f"iter_{i}_sft", f"iter_{i} after SFT on B (w/o DPO)", sft, None,
+                                i, before_dpo=True))
+        label = f"iter_{i} (expert SFT)" if i == 0 else f"iter_{i}"
+        stages.append(Stage(f"iter_{i}", label, layout.eval(i) / "eval.json", None, i))
+    return stages
+
+
 def load_run(root: Path) -> Run:
+    """Every stage and iteration of ``root``; unreadable files become None and a problem line."""
     layout = check_run_dir(root)
     problems: list[str] = []
 
@@ -113,18 +159,12 @@ def load_run(root: Path) -> Run:
             return None
 
     config_text = layout.config.read_text() if layout.config.is_file() else None
-    stages = [Stage("base", "base", layout.eval_base / "eval.json", None)]
-    for i in layout.iterations():
-        label = f"iter_{i} (expert SFT)" if i == 0 else f"iter_{i}"
-        stages.append(Stage(f"iter_{i}", label, layout.eval(i) / "eval.json", None))
-    for stage in stages:
+    run = Run(root, config_text, stages_of(layout), [], problems)
+    spec = run.spec()
+    default_metric = spec.metric if spec is not None else "success"
+    for stage in run.stages:
         report = _as(read_json(stage.eval_path), dict, stage.eval_path, root, problems)
-        if report is not None and not (isinstance(report.get("overall"), dict)
-                                       and isinstance(report.get("by_type"), dict)):
-            problems.append(f"{stage.eval_path.relative_to(root)} has no 'overall' / 'by_type' "
-                            "(not written by mctsep eval?): ignored")
-            report = None
-        stage.report = report
+        stage.report = _eval_report(report, stage.eval_path, root, problems, default_metric)
 
     iterations = []
     for i in layout.iterations():
@@ -152,7 +192,31 @@ def load_run(root: Path) -> Run:
                 it.b, it.p = traj, it.dpo_rows
                 it.b_source = "search/trajectories.jsonl, search/dpo.jsonl"
         iterations.append(it)
-    return Run(root, config_text, stages, iterations, problems)
+    run.iterations = iterations
+    return run
+
+
+def _eval_report(report: dict[str, Any] | None, path: Path, root: Path, problems: list[str],
+                 default_metric: str) -> dict[str, Any] | None:
+    """``report`` if it looks written by ``mctsep eval``, with the headline its tables lead with.
+
+    A file written before meta carried the metric takes the environment's (``default_metric``)
+    into its meta: every table and plot then reads the headline from the report alone, as
+    evaluate/tables.py does, so a WebShop run evaluated before that change still leads with its
+    reward. The meta is changed only where that changes the headline, so other files read as
+    they were written.
+    """
+    if report is None:
+        return None
+    if not (isinstance(report.get("overall"), dict) and isinstance(report.get("by_type"), dict)):
+        problems.append(f"{path.relative_to(root)} has no 'overall' / 'by_type' "
+                        "(not written by mctsep eval?): ignored")
+        return None
+    meta = report.get("meta")
+    report["meta"] = meta if isinstance(meta, dict) else {}
+    if metric_of(report, default_metric) != metric_of(report):
+        report["meta"] = {**report["meta"], "metric": default_metric}
+    return report
 
 
 def _as(value: Any, kind: type, path: Path, root: Path, problems: list[str]) -> Any:

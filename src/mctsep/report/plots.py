@@ -12,6 +12,7 @@ import io
 import math
 import os
 import tempfile
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from mctsep.report.data import Iteration, Run, log_series
+from mctsep.report.data import Iteration, Run, Stage, log_series
 
 COLOURS = ["#2f6fdb", "#e8710a", "#1f8a4c", "#b42318", "#7b4fd1", "#8a6400", "#0e7c86",
            "#c2185b", "#5d6b82", "#3b9c3b"]
@@ -77,48 +78,118 @@ def _empty(ax: Axes, text: str) -> None:
 
 
 def eval_plot(run: Run, out: Path) -> Plot:
-    """Success rate (Wilson 95% error bars) and average steps per stage."""
-    title = "Success rate and steps per stage"
-    stages = [s for s in run.stages if s.report and s.report.get("overall")]
+    """Success rate (Wilson 95% error bars) and average steps per stage; where the run's
+    headline is a reward (WebShop), the mean reward x 100 (normal 95% error bars) leads."""
+    reward = run.metric == "reward"
+    title = ("Reward, success rate and steps per stage" if reward
+             else "Success rate and steps per stage")
+    stages = run.evaluated()
     if not stages:
         return Plot("eval", title, None, "No evaluation yet (eval_base/eval.json, "
                     "iter_<i>/eval/eval.json): success and steps plot skipped.")
-    fig, (ax_s, ax_t) = _figure(2)
+    caption = "Error bars: Wilson 95% interval of the success rate."
+    if reward:
+        caption = ("Error bars: normal 95% interval of the mean reward, Wilson 95% interval of "
+                   "the success rate.")
+    return _done(eval_figure(run, stages), out, "eval", title, caption)
+
+
+def eval_figure(run: Run, stages: list[Stage]) -> Figure:
+    """[reward,] success and steps panels, one point per stage (``stages``: all evaluated)."""
+    reward = run.metric == "reward"
+    fig, axes = _figure(3, 4.2) if reward else _figure(2)
     x = list(range(len(stages)))
-    labels = [s.label.replace(" (", "\n(") for s in stages]
     overall = [s.report["overall"] for s in stages]  # type: ignore[index]
-    rate = [g.get("success_rate", 0.0) for g in overall]
-    ci = [g.get("success_ci95") or [r, r] for g, r in zip(overall, rate, strict=True)]
-    err = [[max(0.0, r - c[0]) for r, c in zip(rate, ci, strict=True)],
-           [max(0.0, c[1] - r) for r, c in zip(rate, ci, strict=True)]]
-    ax_s.errorbar(x, rate, yerr=err, fmt="o-", color=colour(0), capsize=5, lw=2, ms=7,
-                  label="this run (Wilson 95% CI)")
-    for xi, r, g in zip(x, rate, overall, strict=True):
-        ax_s.annotate(f"{r:.2f}\n({g.get('successes', '?')}/{g.get('tasks', '?')})", (xi, r),
-                      textcoords="offset points", xytext=(12, -4), fontsize=8.5, va="center")
     rows, split = run.published()
     paper = next((r for r in rows if r["method"].startswith("MCTS-EP")), None)
-    if paper:
-        ax_s.axhline(paper["success"][0], ls="--", color="#667085", lw=1,
-                     label=f"paper MCTS-EP ({paper['success'][0]:.2f}, {split.split()[0]})")
-    ax_s.set_ylim(-0.02, 1.05)
-    ax_s.set_ylabel("success rate")
-    ax_s.set_title("Success rate (one attempt per task)")
-    steps_all = [g.get("steps_all") for g in overall]
-    steps_won = [g.get("steps_successes") for g in overall]
-    ax_t.plot(x, [_nan(v) for v in steps_all], "o-", color=colour(1), lw=2, label="all tasks")
-    ax_t.plot(x, [_nan(v) for v in steps_won], "s--", color=colour(2), lw=2, label="successes")
-    if paper and paper.get("steps"):
-        ax_t.axhline(paper["steps"][0], ls="--", color="#667085", lw=1,
-                     label=f"paper MCTS-EP ({paper['steps'][0]:.1f})")
-    ax_t.set_ylim(bottom=0)
-    ax_t.set_ylabel("average steps")
-    ax_t.set_title("Average steps per episode")
-    for ax in (ax_s, ax_t):
-        ax.set_xticks(x, labels)
+    if reward:
+        _reward_panel(axes[0], x, overall, paper, split)
+    _success_panel(axes[-2], x, overall, paper, split)
+    _steps_panel(axes[-1], x, overall, paper)
+    # Three panels leave each stage a narrower column: shorter lines, smaller type.
+    labels = [_tick(s.label, 10 if reward else None) for s in stages]
+    small = {"fontsize": 8} if reward else {}
+    for ax in axes:
+        ax.set_xticks(x, labels, **small)
         ax.set_xlim(-0.4, len(x) - 0.6)
         ax.legend(fontsize=8.5, loc="best")
-    return _done(fig, out, "eval", title, "Error bars: Wilson 95% interval of the success rate.")
+    return fig
+
+
+def _tick(label: str, width: int | None = None) -> str:
+    """A stage's label on its axis: one line per part ("iter_1", "after SFT on B", "(w/o DPO)"),
+    each wrapped at ``width`` characters, so neighbouring labels do not run into each other."""
+    parts = label.replace(" after ", "\nafter ").replace(" (", "\n(").split("\n")
+    if width is not None:
+        parts = [line for part in parts for line in textwrap.wrap(part, width)]
+    return "\n".join(parts)
+
+
+def _paper_value(paper: dict[str, Any] | None, key: str) -> float | None:
+    """The paper row's overall ("All") value of ``key``; None where it publishes none."""
+    values = (paper or {}).get(key)
+    return values[0] if values and values[0] is not None else None
+
+
+def _interval(values: list[float], ci: list[list[float]]) -> list[list[float]]:
+    """Error bar lengths below and above each value, for ``Axes.errorbar``."""
+    return [[max(0.0, v - c[0]) for v, c in zip(values, ci, strict=True)],
+            [max(0.0, c[1] - v) for v, c in zip(values, ci, strict=True)]]
+
+
+def _reward_panel(ax: Axes, x: list[int], overall: list[dict[str, Any]],
+                  paper: dict[str, Any] | None, split: str) -> None:
+    """WebShop's score as its peers print it, beside the paper's MCTS-EP reward."""
+    reward = [100 * g.get("mean_progress", 0.0) for g in overall]
+    ci = [[100 * c for c in g["progress_ci95"]] if g.get("progress_ci95") else [r, r]
+          for g, r in zip(overall, reward, strict=True)]
+    ax.errorbar(x, reward, yerr=_interval(reward, ci), fmt="o-", color=colour(4), capsize=5,
+                lw=2, ms=7, label="this run (normal 95% CI)")
+    for xi, r in zip(x, reward, strict=True):
+        ax.annotate(f"{r:.1f}", (xi, r), textcoords="offset points", xytext=(12, -4),
+                    fontsize=8.5, va="center")
+    published = _paper_value(paper, "reward")
+    if published is not None:
+        ax.axhline(100 * published, ls="--", color="#667085", lw=1,
+                   label=f"paper MCTS-EP ({100 * published:.1f}, {split.split()[0]})")
+    ax.set_ylim(-2, 105)
+    ax.set_ylabel("mean reward x 100")
+    ax.set_title("Mean final reward x 100 (one attempt)")
+
+
+def _success_panel(ax: Axes, x: list[int], overall: list[dict[str, Any]],
+                   paper: dict[str, Any] | None, split: str) -> None:
+    """The share of won tasks with its count, so a small split's noise is visible."""
+    rate = [g.get("success_rate", 0.0) for g in overall]
+    ci = [g.get("success_ci95") or [r, r] for g, r in zip(overall, rate, strict=True)]
+    ax.errorbar(x, rate, yerr=_interval(rate, ci), fmt="o-", color=colour(0), capsize=5, lw=2,
+                ms=7, label="this run (Wilson 95% CI)")
+    for xi, r, g in zip(x, rate, overall, strict=True):
+        ax.annotate(f"{r:.2f}\n({g.get('successes', '?')}/{g.get('tasks', '?')})", (xi, r),
+                    textcoords="offset points", xytext=(12, -4), fontsize=8.5, va="center")
+    published = _paper_value(paper, "success")
+    if published is not None:
+        ax.axhline(published, ls="--", color="#667085", lw=1,
+                   label=f"paper MCTS-EP ({published:.2f}, {split.split()[0]})")
+    ax.set_ylim(-0.02, 1.05)
+    ax.set_ylabel("success rate")
+    ax.set_title("Success rate (one attempt per task)")
+
+
+def _steps_panel(ax: Axes, x: list[int], overall: list[dict[str, Any]],
+                 paper: dict[str, Any] | None) -> None:
+    """Steps over all tasks and over successes: the paper does not say which it reports."""
+    steps_all = [g.get("steps_all") for g in overall]
+    steps_won = [g.get("steps_successes") for g in overall]
+    ax.plot(x, [_nan(v) for v in steps_all], "o-", color=colour(1), lw=2, label="all tasks")
+    ax.plot(x, [_nan(v) for v in steps_won], "s--", color=colour(2), lw=2, label="successes")
+    published = _paper_value(paper, "steps")
+    if published is not None:
+        ax.axhline(published, ls="--", color="#667085", lw=1,
+                   label=f"paper MCTS-EP ({published:.1f})")
+    ax.set_ylim(bottom=0)
+    ax.set_ylabel("average steps")
+    ax.set_title("Average steps per episode")
 
 
 def yield_plot(run: Run, out: Path) -> Plot:

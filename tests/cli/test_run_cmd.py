@@ -1,0 +1,67 @@
+"""The table `mctsep run` ends with: every stage, w/o DPO included; reward first on WebShop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.table import Table
+
+from mctsep.cli.run_cmd import stage_table
+from tests.report.runs import full_run, shop_report, shop_run
+
+ALFWORLD_COLUMNS = ["stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)", "|B|",
+                    "|P|", "held-out pref. acc."]
+
+
+def rows(table: Table) -> list[dict[str, str]]:
+    """The table's rows as {column header: cell}."""
+    columns = [(str(c.header), [str(v) for v in c.cells]) for c in table.columns]
+    return [{h: cells[i] for h, cells in columns} for i in range(table.row_count)]
+
+
+def test_an_alfworld_run_keeps_its_columns_and_rows(tmp_path: Path) -> None:
+    table = stage_table(full_run(tmp_path / "run"))
+    assert [str(c.header) for c in table.columns] == ALFWORLD_COLUMNS
+    got = rows(table)
+    assert [r["stage"] for r in got] == ["base model", "after expert SFT",
+                                         "after MCTS-EP iteration 1"]  # iter_2: no eval yet
+    assert [r["success"] for r in got] == ["0.11", "0.50", "0.83"]
+    assert got[2]["held-out pref. acc."] == "0.55 -> 0.88"
+    assert got[2]["|B|"] != "-" and got[1]["|B|"] == "-"
+
+
+def test_the_eval_after_sft_on_b_is_a_row_before_the_iterations_final_one(
+    tmp_path: Path,
+) -> None:
+    got = rows(stage_table(full_run(tmp_path / "run", eval_sft=True)))
+    assert [r["stage"] for r in got] == ["base model", "after expert SFT",
+                                         "after SFT on B, iteration 1 (w/o DPO)",
+                                         "after MCTS-EP iteration 1"]
+    sft, final = got[2], got[3]
+    assert sft["success"] == "0.67" and final["success"] == "0.83"
+    # B, P and the preference accuracy belong to the iteration's end, after DPO
+    assert (sft["|B|"], sft["|P|"], sft["held-out pref. acc."]) == ("-", "-", "-")
+    assert final["|P|"] != "-"
+
+
+def test_a_reward_run_leads_with_reward_x_100_and_its_interval(tmp_path: Path) -> None:
+    table = stage_table(shop_run(tmp_path / "run"))
+    assert [str(c.header) for c in table.columns][:6] == [
+        "stage", "tasks", "reward x 100", "95% CI (reward)", "success", "95% CI"]
+    got = rows(table)
+    assert [r["stage"] for r in got][2] == "after SFT on B, iteration 1 (w/o DPO)"
+    for row, stage in zip(got, ("base", "iter_0", "iter_1_sft", "iter_1"), strict=True):
+        overall = shop_report(stage)["overall"]
+        lo, hi = overall["progress_ci95"]
+        assert row["reward x 100"] == f"{100 * overall['mean_progress']:.1f}"
+        assert row["95% CI (reward)"] == f"{100 * lo:.1f}-{100 * hi:.1f}"
+        assert row["success"] == f"{overall['success_rate']:.2f}"
+    assert got[3]["reward x 100"] == "78.0" and got[3]["held-out pref. acc."] == "0.50 -> 0.75"
+
+
+def test_a_damaged_eval_leaves_its_row_out(tmp_path: Path) -> None:
+    root = full_run(tmp_path / "run", eval_sft=True)
+    (root / "iter_1/eval_sft/eval.json").write_text("{\"overall\": ")  # cut short
+    got = rows(stage_table(root))
+    assert [r["stage"] for r in got] == ["base model", "after expert SFT",
+                                         "after MCTS-EP iteration 1"]

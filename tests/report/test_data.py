@@ -1,0 +1,77 @@
+"""Reading a run: the stage after SFT on B (w/o DPO) in its place, and each stage's headline."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mctsep.evaluate.tables import metric_of
+from mctsep.report.data import load_run
+from tests.report.runs import eval_report, full_run, shop_report, shop_run
+
+SFT_LABEL = "iter_1 after SFT on B (w/o DPO)"
+
+
+def test_the_eval_after_sft_on_b_is_a_stage_before_the_iterations_final_one(
+    tmp_path: Path,
+) -> None:
+    run = load_run(full_run(tmp_path / "run", eval_sft=True))
+    assert [s.name for s in run.stages] == ["base", "iter_0", "iter_1_sft", "iter_1", "iter_2"]
+    sft = run.stages[2]
+    assert sft.label == SFT_LABEL and sft.before_dpo and sft.iteration == 1
+    assert sft.eval_path == tmp_path / "run/iter_1/eval_sft/eval.json"
+    assert sft.report is not None and sft.report["overall"]["successes"] == 12
+    final = run.stages[3]
+    assert not final.before_dpo and final.report["overall"]["successes"] == 15  # type: ignore[index]
+
+
+def test_without_the_file_there_is_no_such_stage(tmp_path: Path) -> None:
+    run = load_run(full_run(tmp_path / "run"))
+    assert [s.name for s in run.stages] == ["base", "iter_0", "iter_1", "iter_2"]
+    assert not any(s.before_dpo for s in run.stages)
+
+
+def test_a_damaged_eval_after_sft_is_a_problem_line_not_an_exception(tmp_path: Path) -> None:
+    root = full_run(tmp_path / "run", eval_sft=True)
+    (root / "iter_1/eval_sft/eval.json").write_text("[1, 2]")
+    run = load_run(root)
+    sft = next(s for s in run.stages if s.before_dpo)
+    assert sft.report is None
+    assert run.problems == ["iter_1/eval_sft/eval.json is a JSON list, expected a dict: ignored"]
+
+
+@pytest.mark.parametrize(("config", "metric", "expected"), [
+    ("env: alfworld\n", "reward", "reward"),  # the file's own meta wins
+    ("env:\n  name: webshop\n", "success", "success"),
+    ("env:\n  name: webshop\n", None, "reward"),  # older file: the environment's headline
+    ("env: alfworld\n", None, "success"),
+    ("env: no_such_env\n", None, "success"),
+    (None, None, "success"),
+])
+def test_the_headline_comes_from_meta_then_the_environment_then_success(
+    tmp_path: Path, config: str | None, metric: str | None, expected: str
+) -> None:
+    root = tmp_path / "run"
+    (root / "eval_base").mkdir(parents=True)
+    if config is not None:
+        (root / "config.yaml").write_text(config)
+    (root / "eval_base/eval.json").write_text(json.dumps(shop_report("base", metric)))
+    run = load_run(root)
+    assert run.stages[0].metric == expected and run.metric == expected
+    # evaluate/tables.py reads the headline from meta: the fallback is written there
+    assert metric_of(run.stages[0].report) == expected  # type: ignore[arg-type]
+
+
+def test_a_webshop_run_leads_with_the_reward(tmp_path: Path) -> None:
+    run = load_run(shop_run(tmp_path / "run"))
+    assert run.metric == "reward"
+    assert [s.label for s in run.stages] == ["base", "iter_0 (expert SFT)", SFT_LABEL, "iter_1"]
+
+
+def test_an_alfworld_run_leads_with_success(tmp_path: Path) -> None:
+    run = load_run(full_run(tmp_path / "run", eval_sft=True))
+    assert run.metric == "success"
+    assert all(s.metric == "success" for s in run.stages)
+    assert run.stages[0].report == eval_report("base")  # read as written: no metric added
