@@ -25,6 +25,8 @@ from mctsep.envs.base import Env, TaskSource
 # name -> the module whose import registers it
 BUILTIN: dict[str, str] = {
     "alfworld": "mctsep.envs.alfworld",
+    "babyai": "mctsep.envs.babyai",
+    "babyai_visual": "mctsep.envs.babyai",
     "generated": "mctsep.envs.alfworld",
     "webshop": "mctsep.envs.webshop",
 }
