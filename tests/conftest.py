@@ -95,3 +95,11 @@ def base_model(tmp_path_factory: pytest.TempPathFactory, tiny_tokenizer) -> Path
     tiny_llama(len(tiny_tokenizer)).save_pretrained(folder)
     tiny_tokenizer.save_pretrained(folder)
     return folder
+
+
+@pytest.fixture(scope="session")
+def tiny_vlm(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A local model folder holding a tiny random Qwen2-VL and its processor (tests/tiny_vlm.py)."""
+    from tests.tiny_vlm import build_tiny_vlm
+
+    return build_tiny_vlm(tmp_path_factory.mktemp("vlm") / "tiny-qwen2-vl")

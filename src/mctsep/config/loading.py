@@ -37,6 +37,9 @@ INTRODUCED: dict[str, Any] = {
     "policy.system_prompt": None,
     "loop.eval_sft_on_b": False,
     "train.adapter_dtype": None,
+    # before the vlm backend every policy was a text one, which these two do not change
+    "policy.state_representation": "selective",
+    "policy.note_tokens": 64,
     "loop.unseen_search_tasks": False,
 }
 

@@ -10,7 +10,6 @@ The tables (``evaluate.tables``) have the environment's task types as columns.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +21,9 @@ from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import slug_of
 from mctsep.evaluate.episode import Episode
 from mctsep.evaluate.tables import markdown_table, summarise
-from mctsep.policy.base import GenerativePolicy, Policy
+from mctsep.policy.base import Describer, GenerativePolicy, Policy
 from mctsep.search.candidates import free_text_form, with_proposals
+from mctsep.search.frames import first_frame
 
 
 def play(
@@ -35,11 +35,16 @@ def play(
     decode: str = "score",
 ) -> Episode:
     """One greedy attempt. ``decode="score"`` picks by candidate scoring (never invalid);
-    ``"generate"`` lets the model write and maps its text to the nearest admissible command."""
+    ``"generate"`` lets the model write and maps its text to the nearest admissible command.
+
+    States carry a visual environment's frames; a describing policy's note on each state goes
+    with the action taken there (as in the search), and into the episode's ``notes``."""
     excluded = set(exclude)
     observation = env.reset(task)
-    state = State(task.goal, observation)
-    episode = Episode(task.id, task.task_type, False, 0, 0.0)
+    frame = first_frame(env)
+    state = State(task.goal, observation, frames=() if frame is None else (frame,))
+    describes = isinstance(policy, Describer)
+    episode = Episode(task.id, task.task_type, False, 0, 0.0, notes=[] if describes else None)
     for _ in range(max_steps):
         candidates = [a for a in env.actions() if a not in excluded]
         form = free_text_form(env)
@@ -52,12 +57,15 @@ def play(
             action, episode.mapped = match.command, episode.mapped + int(match.mapped)
         else:
             action = policy.act(state, candidates)
+        note = policy.describe(state) if describes else None  # type: ignore[attr-defined]
         step = env.step(action)
         episode.actions.append(action)
         episode.observations.append(step.observation)
+        if episode.notes is not None and note is not None:
+            episode.notes.append(note)
         episode.steps += 1
         episode.progress = step.progress
-        state = state.child(action, step.observation)
+        state = state.child(action, step.observation, step.image, note)
         if step.done:
             episode.won = step.won
             break
@@ -92,7 +100,7 @@ def evaluate(
             episode = _played(path)
         else:
             episode = play(env, policy, task, max_steps, decode=decode)
-            write_json(path, asdict(episode))
+            write_json(path, episode.to_json())
             failpoints.reached("eval.episode")
         episodes.append(episode)
         if on_episode:

@@ -5,13 +5,21 @@ Importing this package is cheap (no torch, no transformers): ``search/`` uses th
 transformers one: ``policy.backends.hf``, with model loading and the GGUF conversion).
 """
 
-from mctsep.policy.base import GenerativePolicy, Policy, PolicyError, PolicyStats, greedy
+from mctsep.policy.base import (
+    Describer,
+    GenerativePolicy,
+    Policy,
+    PolicyError,
+    PolicyStats,
+    greedy,
+)
 from mctsep.policy.matching import CommandMatch, nearest_command
 from mctsep.policy.prompts import SYSTEM_PROMPT, PromptRenderer, messages
 
 __all__ = [
     "SYSTEM_PROMPT",
     "CommandMatch",
+    "Describer",
     "GenerativePolicy",
     "Policy",
     "PolicyError",

@@ -46,6 +46,21 @@ class GenerativePolicy(Policy, Protocol):
         ...
 
 
+@runtime_checkable
+class Describer(Protocol):
+    """A policy that writes, with each action, what it sees (paper, section 3.3: tau_t).
+
+    A vision-language policy answers ``{"what_you_see": tau_t, "action": a_t}``; the search and
+    evaluation ask :meth:`describe` once per state and keep the text with the action taken
+    (``State.child(..., note=...)``), so later prompts show the note in place of the frame.
+    Text policies do not implement it, and their states carry no notes.
+    """
+
+    def describe(self, state: State) -> str:
+        """The greedy "what_you_see" for ``state``'s current observation (its frame)."""
+        ...
+
+
 def greedy(probs: Sequence[float], candidates: Sequence[str]) -> str:
     """The argmax candidate, first one on ties (``max`` keeps the first maximum)."""
     if not candidates:
@@ -62,6 +77,13 @@ class PolicyStats:
     ``tokens_reused`` the prompt tokens served from the prefix cache instead; ``tokens_scored``
     the candidate-continuation tokens fed in the batched scoring forward; ``memo_hits`` the
     questions answered from a search's memo, which reach none of the others.
+
+    A vision-language policy also counts its notes (``describe_calls``: generated, not
+    remembered) and how each free reply it read was understood (``policy.replies``):
+    ``replies_*`` how the reply's JSON was found (whole, the first {...}, key patterns, not at
+    all) and ``actions_*`` how its action met the admissible set (verbatim, up to case and
+    spacing, by fuzzy match, or not at all: the fallback). A report reads how often the
+    fallback fired off ``actions_fallback`` and ``replies_unparsed``.
     """
 
     prior_calls: int = 0
@@ -75,10 +97,19 @@ class PolicyStats:
     cache_hits: int = 0
     cache_misses: int = 0
     memo_hits: int = 0  # answers a search's policy.memo.Memo served without a model call
+    describe_calls: int = 0  # notes generated (Describer.describe), remembered ones not counted
+    replies_json: int = 0  # the whole reply was a JSON object
+    replies_braced: int = 0  # the first {...} in the reply was
+    replies_regex: int = 0  # found by the keys' patterns only
+    replies_unparsed: int = 0  # no key found: the whole reply taken as the action
+    actions_exact: int = 0  # the action was an admissible one verbatim
+    actions_normalised: int = 0  # ... up to case, spacing and a trailing period
+    actions_fuzzy: int = 0  # the closest admissible one above the threshold
+    actions_fallback: int = 0  # nothing close enough: the fallback action
 
     @property
     def calls(self) -> int:
-        return self.prior_calls + self.critic_calls + self.generate_calls
+        return self.prior_calls + self.critic_calls + self.generate_calls + self.describe_calls
 
     def reset(self) -> None:
         for name in self.__slots__:  # type: ignore[attr-defined]

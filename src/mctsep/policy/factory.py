@@ -17,6 +17,7 @@ from mctsep.policy.prompts import PromptRenderer
 # backend name -> "module:Class" whose ``from_config(PolicyConfig)`` builds the policy
 BACKENDS: dict[str, str] = {
     "hf": "mctsep.policy.backends.hf.policy:HFPolicy",
+    "vlm": "mctsep.policy.backends.vlm.policy:VLMPolicy",
 }
 
 

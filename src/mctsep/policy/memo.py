@@ -1,5 +1,5 @@
-"""One model call per state: the prior, the critic's answer and free-text proposals,
-remembered for one search.
+"""One model call per state: the prior, the critic's answer, free-text proposals and the
+policy's note (``Describer.describe``), remembered for one search.
 
 A greedy rollout that passes through a state another simulation (or move) already decided asks
 the same question again, and the answer cannot differ: the policy is a function of the state
@@ -17,17 +17,19 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from mctsep.core.state import State
-from mctsep.policy.base import Policy, PolicyStats, greedy
+from mctsep.policy.base import Describer, Policy, PolicyStats, greedy
 
 
 class Memo:
-    """Priors per (state, candidates) and critic answers per state; hits count in ``stats``."""
+    """Priors per (state, candidates); critic answers, proposals and notes per state; hits
+    count in ``stats``."""
 
     def __init__(self, stats: PolicyStats | None = None) -> None:
         self.stats = stats if stats is not None else PolicyStats()
         self._priors: dict[tuple[State, tuple[str, ...]], list[float]] = {}
         self._critic: dict[State, float] = {}
         self._proposals: dict[State, list[str]] = {}
+        self._notes: dict[State, str] = {}
 
     def prior(self, state: State, candidates: Sequence[str]) -> list[float] | None:
         found = self._priors.get((state, tuple(candidates)))
@@ -59,6 +61,16 @@ class Memo:
     def keep_proposals(self, state: State, replies: Sequence[str]) -> None:
         self._proposals[state] = list(replies)
 
+    def note(self, state: State) -> str | None:
+        """The note a describing policy wrote for ``state`` (its greedy what_you_see: fixed)."""
+        found = self._notes.get(state)
+        if found is not None:
+            self.stats.memo_hits += 1
+        return found
+
+    def keep_note(self, state: State, note: str) -> None:
+        self._notes[state] = note
+
 
 class MemoPolicy:
     """``policy`` with its prior and critic remembered per (state, candidates); ``act`` is the
@@ -86,3 +98,22 @@ class MemoPolicy:
             found = float(self.policy.critic(state))
             self.memo.keep_critic(state, found)
         return found
+
+
+class DescribingMemoPolicy(MemoPolicy):
+    """:class:`MemoPolicy` of a :class:`~mctsep.policy.base.Describer`, its notes remembered
+    too. A class of its own so that only a describing policy's memo is a Describer."""
+
+    def describe(self, state: State) -> str:
+        found = self.memo.note(state)
+        if found is None:
+            found = self.policy.describe(state)  # type: ignore[attr-defined]
+            self.memo.keep_note(state, found)
+        return found
+
+
+def memoised(policy: Policy) -> MemoPolicy:
+    """``policy`` behind a memo, a Describer exactly when ``policy`` is one."""
+    if isinstance(policy, Describer):
+        return DescribingMemoPolicy(policy)
+    return MemoPolicy(policy)

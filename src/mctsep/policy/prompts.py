@@ -38,6 +38,7 @@ not see.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Protocol
 
@@ -138,6 +139,16 @@ def messages(
     return turns
 
 
+@dataclass(frozen=True, slots=True)
+class Glue:
+    """The chat template's token ids between turn contents (``PromptRenderer``)."""
+
+    head: tuple[int, ...]  # system turn + the first user turn's header (+ BOS, if any)
+    user_to_assistant: tuple[int, ...]
+    assistant_to_user: tuple[int, ...]  # before a user turn that is not the last
+    tail: tuple[int, ...]  # end of the last user turn + generation prompt
+
+
 def _between(text: str, start: str | None, end: str | None) -> str:
     lo = 0 if start is None else text.index(start) + len(start)
     hi = len(text) if end is None else text.index(end, lo)
@@ -215,10 +226,8 @@ class PromptRenderer:
         )
         if not assistant_end.strip():
             raise PolicyError("the chat template does not close an assistant turn")
-        self._head = self._encode(head)
-        self._user_to_assistant = self._encode(user_to_assistant)
-        self._assistant_to_user = self._encode(assistant_to_user)
-        self._tail = self._encode(tail)
+        self.glue = Glue(self._encode(head), self._encode(user_to_assistant),
+                         self._encode(assistant_to_user), self._encode(tail))
         # The scored continuation ends with the end-of-turn token: everything the template
         # writes after an assistant message up to and including its first special token
         # ("<|im_end|>" for ChatML, "<|eot_id|>" for Llama 3).
@@ -230,6 +239,10 @@ class PromptRenderer:
 
     def _encode_uncached(self, text: str) -> tuple[int, ...]:
         return tuple(self.tokenizer.encode(text, add_special_tokens=False))
+
+    def encode(self, text: str) -> tuple[int, ...]:
+        """``text``'s ids as one segment (no special tokens added), remembered."""
+        return self._encode(text)
 
     # -- public ------------------------------------------------------------------------------
 
@@ -255,8 +268,8 @@ class PromptRenderer:
         pairs = windowed_history(state, self.history_window)
         if self.history_tokens is None:
             return pairs
-        used = len(self._head) + len(self._encode(first_user_turn(state)))
-        glue = len(self._user_to_assistant) + len(self._assistant_to_user)
+        used = len(self.glue.head) + len(self._encode(first_user_turn(state)))
+        glue = len(self.glue.user_to_assistant) + len(self.glue.assistant_to_user)
         kept = 0
         for action, observation in reversed(pairs):
             cost = glue + len(self._encode(action.strip())) + len(self._encode(observation.strip()))
@@ -268,11 +281,11 @@ class PromptRenderer:
 
     def prefix_ids(self, state: State) -> list[int]:
         """Ids up to the end of the last observation's content: shared by all of its children."""
-        ids = [*self._head, *self._encode(first_user_turn(state))]
+        ids = [*self.glue.head, *self._encode(first_user_turn(state))]
         for action, observation in self.history(state):
-            ids += self._user_to_assistant
+            ids += self.glue.user_to_assistant
             ids += self._encode(action.strip())
-            ids += self._assistant_to_user
+            ids += self.glue.assistant_to_user
             ids += self._encode(observation.strip())
         return ids
 
@@ -282,7 +295,7 @@ class PromptRenderer:
         """Ids after the prefix: candidate list / question, end of turn, generation prompt."""
         listed = candidates if self.list_candidates else None
         extra = last_turn_suffix(listed, question)
-        return [*(self._encode(extra) if extra else ()), *self._tail]
+        return [*(self._encode(extra) if extra else ()), *self.glue.tail]
 
     def prompt_ids(
         self,

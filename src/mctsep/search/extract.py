@@ -86,8 +86,10 @@ def success_trajectories(tree: Tree) -> list[Trajectory]:
             if not rollout.won:
                 continue
             state, offered = _tree_steps(tree, index)
-            for action, observation in zip(rollout.actions, rollout.observations, strict=True):
-                state = state.child(action, observation)
+            notes = rollout.notes or [None] * len(rollout.actions)
+            for action, observation, note in zip(rollout.actions, rollout.observations, notes,
+                                                 strict=True):
+                state = state.child(action, observation, note=note)
             offered = offered + [tuple(c) for c in rollout.candidates]
             keep(state, offered, "rollout")
     return out

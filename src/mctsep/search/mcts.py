@@ -10,6 +10,12 @@ tree, from the episode's first state, is what B and P are mined from (``search.e
 Only the ``Env`` and ``Policy`` protocols are used. Every node keeps an environment snapshot, so
 moving around the tree is a restore, never a new engine or a replay.
 
+A visual environment's frames go into the tree with the observations (``Tree.frames``), and a
+policy that describes what it sees (``policy.base.Describer``, a vision-language model) is asked
+for its note on a state once, when an action is first taken from it: the note goes with the
+action (``Node.note``, the rollout's notes), so every later state shows it in place of the
+frame (paper, section 3.3). A text policy is never asked, and its trees are what they were.
+
 The search is written as a generator (``MCTS.steps``) that yields each question for the model (an
 ``Ask``) and is sent the answer: ``MCTS.search`` answers them one by one with its policy
 (``drive``), while ``search.lockstep`` advances several trees together and answers all their
@@ -29,9 +35,10 @@ from typing import Any, Literal
 from mctsep.config import SearchConfig
 from mctsep.core.state import State
 from mctsep.envs.base import Env, Task
-from mctsep.policy.base import GenerativePolicy, Policy, greedy
+from mctsep.policy.base import Describer, GenerativePolicy, Policy, greedy
 from mctsep.policy.memo import Memo
 from mctsep.search.candidates import free_text_form, with_proposals
+from mctsep.search.frames import first_frame
 from mctsep.search.tree import ROOT, Node, Rollout, Tree
 
 # --- the pure parts: selection score, child choice, backup ---------------------------------
@@ -103,10 +110,10 @@ def backup(
 @dataclass(frozen=True, slots=True)
 class Ask:
     """One question the search puts to the policy: the prior over ``candidates``, the greedy
-    action among them, the self-critic's P(yes) (no candidates), or free-text proposals for a
-    page that takes text (``search.candidates``)."""
+    action among them, the self-critic's P(yes) (no candidates), free-text proposals for a
+    page that takes text (``search.candidates``), or a describing policy's note on the state."""
 
-    kind: Literal["prior", "act", "critic", "propose"]
+    kind: Literal["prior", "act", "critic", "propose", "describe"]
     state: State
     candidates: tuple[str, ...] = ()
 
@@ -122,6 +129,8 @@ def answer(policy: Policy, ask: Ask) -> Any:
         return policy.act(ask.state, ask.candidates)
     if ask.kind == "propose":
         return list(policy.propose(ask.state))  # type: ignore[attr-defined]
+    if ask.kind == "describe":
+        return str(policy.describe(ask.state))  # type: ignore[attr-defined]
     return float(policy.critic(ask.state))
 
 
@@ -160,6 +169,7 @@ class MCTS:
         # asked once: a Protocol isinstance check walks its methods, and candidates are built
         # at every step of every rollout
         self._writes = isinstance(policy, GenerativePolicy)
+        self._describes = isinstance(policy, Describer)
 
     def search(self, task: Task) -> Tree:
         """The whole search of ``task``, each question answered by this search's policy."""
@@ -173,7 +183,7 @@ class MCTS:
         # the memo's states belong to this tree; hits count in the policy's stats
         self._memo = Memo(getattr(self.policy, "stats", None)) if self.cfg.memoise else None
         observation = self.env.reset(task)
-        tree = Tree.new(task, observation, [])
+        tree = Tree.new(task, observation, [], first_frame(self.env))
         tree.nodes[ROOT].candidates = yield from self._candidates(tree.state(ROOT))
         tree.snapshots[ROOT] = self.env.snapshot()
         self._at = ROOT
@@ -262,6 +272,16 @@ class MCTS:
             return greedy((yield from self._ask_prior(state, candidates)), candidates)
         return (yield Ask("act", state, tuple(candidates)))
 
+    def _ask_note(self, state: State) -> Generator[Ask, Any, str]:
+        """A describing policy's note to go with an action taken in ``state``."""
+        found = self._memo.note(state) if self._memo is not None else None
+        if found is None:
+            found = str((yield Ask("describe", state)))
+            self.policy_calls += 1
+            if self._memo is not None:
+                self._memo.keep_note(state, found)
+        return found
+
     def _ask_critic(self, state: State) -> Generator[Ask, Any, float]:
         found = self._memo.critic(state) if self._memo is not None else None
         if found is None:
@@ -308,10 +328,14 @@ class MCTS:
         if node.visited:
             return
         assert node.parent is not None and node.action is not None
+        if self._describes:
+            node.note = yield from self._ask_note(tree.state(node.parent))
         self._goto(tree, node.parent)
         step = self.env.step(node.action)
         self.env_steps += 1
         node.observation = step.observation
+        if step.image is not None:
+            tree.frames[index] = step.image
         node.terminal = step.done
         node.won = step.won
         node.progress = step.progress
@@ -343,11 +367,13 @@ class MCTS:
         actions: list[str] = []
         observations: list[str] = []
         offered: list[list[str]] = []
+        notes: list[str | None] = []
         reward, won, done = node.progress, False, False
         for _ in range(budget):
             action = yield from self._ask_act(state, candidates)
             self.policy_calls += 1
             offered.append(candidates)
+            notes.append((yield from self._ask_note(state)) if self._describes else None)
             step = self.env.step(action)
             self.env_steps += 1
             actions.append(action)
@@ -355,10 +381,12 @@ class MCTS:
             reward, won, done = step.progress, step.won, step.done
             if done:
                 break
-            state = state.child(action, step.observation)
+            state = state.child(action, step.observation, step.image, notes[-1])
             candidates = yield from self._candidates(state)
         self._at = None if actions else index
-        node.rollouts.append(Rollout(actions, observations, offered, reward, won, done, budget))
+        written = notes if self._describes else None
+        node.rollouts.append(Rollout(actions, observations, offered, reward, won, done, budget,
+                                     written))
         return self.cfg.gamma ** len(actions) * reward, reward
 
     def _candidates(self, state: State) -> Generator[Ask, Any, list[str]]:

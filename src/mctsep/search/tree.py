@@ -3,6 +3,12 @@
 Flat and index-addressed (as in DeepMind's mctx) so that a tree serialises to JSON and back
 without pointer chasing, can be saved mid-run, inspected, drawn, and mined for B and P. The
 environment snapshot of a node lives beside the tree (``Tree.snapshots``), never in the JSON.
+
+A visual environment's frames live beside the tree too (``Tree.frames``, by node: the frame of
+the node's observation), so a tree's states carry them while the search runs and after; a
+describing policy's notes (``State.notes``) are on the nodes (``Node.note``: the text written
+with the node's action) and in the JSON. Fields a text search never sets (a node's note, a
+rollout's notes) are left out of the JSON while unset, so text trees are what they were.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ class Rollout:
     won: bool
     done: bool  # ended in a terminal state (won, or the episode's step cap), not at the horizon
     horizon: int | None = None  # the step budget it was given (None: trees before 2026-12-17)
+    notes: list[str | None] | None = None  # a describing policy's note with each action
 
 
 @dataclass(slots=True)
@@ -76,6 +83,8 @@ class Node:
     progress: float = 0.0
     rollouts: list[Rollout] = field(default_factory=list)
     estimates: list[Estimate] = field(default_factory=list)  # per horizon (search.extract)
+    # a describing policy's "what_you_see" written with ``action`` (about the parent's frame)
+    note: str | None = None
 
     @property
     def visited(self) -> bool:
@@ -98,12 +107,18 @@ class Tree:
     moves: list[int] = field(default_factory=list)  # the roots of successive moves
     stats: dict[str, float] = field(default_factory=dict)
     snapshots: dict[int, Snapshot] = field(default_factory=dict, repr=False)
+    frames: dict[int, Any] = field(default_factory=dict, repr=False)  # node -> its frame
 
     @classmethod
-    def new(cls, task: Task, first_observation: str, candidates: list[str]) -> Tree:
+    def new(
+        cls, task: Task, first_observation: str, candidates: list[str], frame: Any = None
+    ) -> Tree:
         root = Node(parent=None, action=None, depth=0, observation=first_observation)
         root.candidates = candidates
-        return cls(task=task, goal=task.goal, nodes=[root], moves=[ROOT])
+        tree = cls(task=task, goal=task.goal, nodes=[root], moves=[ROOT])
+        if frame is not None:
+            tree.frames[ROOT] = frame
+        return tree
 
     def add_child(self, parent: int, action: str, prior: float) -> int:
         node = Node(parent=parent, action=action, depth=self.nodes[parent].depth + 1, prior=prior)
@@ -122,13 +137,18 @@ class Tree:
         return out[::-1]
 
     def state(self, index: int) -> State:
-        """s_t of a visited node: the goal, the first observation, the (action, obs) pairs."""
-        steps = []
-        for i in self.path(index)[1:]:
+        """s_t of a visited node: the goal, the first observation, the (action, obs) pairs,
+        and where the search recorded them, the frames and notes."""
+        path = self.path(index)
+        steps, notes = [], []
+        for i in path[1:]:
             node = self.nodes[i]
             assert node.action is not None and node.observation is not None
             steps.append((node.action, node.observation))
-        return State(self.goal, self.nodes[ROOT].observation or "", tuple(steps))
+            notes.append(node.note)
+        frames = [self.frames.get(i) for i in path] if self.frames else []
+        return State(self.goal, self.nodes[ROOT].observation or "", tuple(steps),
+                     _unless_all_none(notes), _unless_all_none(frames))
 
     def actions(self, index: int) -> list[str]:
         return [self.nodes[i].action or "" for i in self.path(index)[1:]]
@@ -186,10 +206,23 @@ class Tree:
                             f"{exc}): {fix}") from exc
 
 
+def _unless_all_none(values: list[Any]) -> tuple[Any, ...]:
+    """``State``'s convention: no notes (frames) at all is the empty tuple."""
+    return tuple(values) if any(v is not None for v in values) else ()
+
+
+# Written only when set: a text search's trees stay byte for byte what they were.
+_UNSET_LEFT_OUT = ("note", "notes")
+
+
+def _unset_left_out(data: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in data.items() if not (k in _UNSET_LEFT_OUT and v is None)}
+
+
 def _node_json(node: Node) -> dict[str, Any]:
     nested = ("rollouts", "estimates")
     out = {name: getattr(node, name) for name in Node.__slots__ if name not in nested}
-    out["rollouts"] = [asdict(r) for r in node.rollouts]
+    out["rollouts"] = [_unset_left_out(asdict(r)) for r in node.rollouts]
     out["estimates"] = [asdict(e) for e in node.estimates]
-    return out
+    return _unset_left_out(out)
 

@@ -17,19 +17,30 @@ views are not double counted and the ``max_mb`` bound is real.
 Only full-attention ``DynamicLayer`` caches can be cropped and extended like this;
 :func:`supports_prefix_reuse` tells the policy to fall back to fresh prefills for other models
 (sliding-window or linear-attention layers).
+
+:func:`prefill` is the one way a backend runs a prompt through this cache: it takes a KEY (the
+prompt's token ids; a prompt with images puts each image's digest in place of its first token,
+since the same placeholder tokens stand for any image) and a callback that feeds the uncached
+rest to the model (which knows the prompt's images and positions).
 """
 
 from __future__ import annotations
 
 import copy
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from transformers import DynamicCache, PretrainedConfig
 from transformers.cache_utils import DynamicLayer
+
+from mctsep.policy.base import PolicyStats
+
+# run(start, kv, keep): feed the prompt's tokens from ``start`` on top of ``kv`` (extending it in
+# place) and return the float32 logits at the positions ``keep`` (relative to ``start``).
+Run = Callable[[int, DynamicCache, torch.Tensor], torch.Tensor]
 
 
 def supports_prefix_reuse(config: PretrainedConfig) -> bool:
@@ -154,3 +165,57 @@ class PrefixCache:
             if ref[1] == 0:
                 self.bytes -= ref[0]
                 del self._refs[ptr]
+
+
+def prefill(
+    cache: PrefixCache | None,
+    key: Sequence[int],
+    run: Run,
+    *,
+    stats: PolicyStats,
+    config: PretrainedConfig,
+    device: torch.device,
+    checkpoints: Iterable[int] = (),
+    snap: Callable[[int], int] | None = None,
+) -> tuple[DynamicCache, torch.Tensor]:
+    """KV cache and last-position logits for the prompt ``key`` names, prefilling only what
+    ``cache`` (None: no reuse) does not hold.
+
+    The returned cache belongs to the prefix cache: fork it before extending it. Every
+    ``checkpoint`` (a length, e.g. the state's prefix inside a prompt with candidates) gets an
+    entry of its own, a cropped view of the same tensors. ``snap(start)`` may move the reuse
+    point back (never forward), e.g. out of an image, which cannot be fed in part.
+    """
+    n = len(key)
+    match = cache.lookup(key) if cache is not None else None
+    if match is not None and match.entry is not None and match.length == n == len(match.entry):
+        stats.cache_hits += 1
+        stats.tokens_reused += n
+        return match.entry.kv, match.entry.last_logits
+    start = 0
+    if match is not None and match.entry is not None and match.length > 0:
+        start = min(match.length, n - 1)  # at least one new token yields the last logits
+        if snap is not None:
+            start = snap(start)
+    if start > 0:
+        assert match is not None and match.entry is not None
+        kv = fork(match.entry.kv)
+        kv.crop(start - len(match.entry))  # transformers 5: a negative count to remove
+        stats.cache_hits += 1
+    else:
+        kv = DynamicCache(config=config)
+        stats.cache_misses += 1
+    marks = sorted({c for c in checkpoints if start < c < n} | {n})
+    keep = torch.tensor([m - 1 - start for m in marks], device=device)
+    with torch.inference_mode():
+        logits = run(start, kv, keep)
+    stats.forwards += 1
+    stats.tokens_prefilled += n - start
+    stats.tokens_reused += start
+    if cache is not None:
+        for i, mark in enumerate(marks[:-1]):
+            view = fork(kv)
+            view.crop(mark - n)
+            cache.put(key[:mark], view, logits[i])
+        cache.put(key, kv, logits[-1])
+    return kv, logits[-1]

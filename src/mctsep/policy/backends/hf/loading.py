@@ -299,18 +299,34 @@ def load_model(
     dtype: str = "auto",
 ) -> LoadedModel:
     """Model + tokenizer ready for inference (eval mode, no grad, LoRA merged)."""
-    path = resolve_model_path(model)
+    return load_pretrained(
+        resolve_model_path(model), adapter, device, dtype, network_class=AutoModelForCausalLM,
+        preprocessor=lambda path: AutoTokenizer.from_pretrained(path, local_files_only=True),
+        what="a causal language model",
+    )
+
+
+def load_pretrained(
+    path: Path,
+    adapter: str | Path | None,
+    device: str,
+    dtype: str,
+    *,
+    network_class: Any,
+    preprocessor: Any,
+    what: str,
+) -> LoadedModel:
+    """``network_class.from_pretrained(path)`` and ``preprocessor(path)`` (a tokenizer, or a
+    vision-language model's processor), ready for inference: on the device, eval mode, no grad,
+    a LoRA adapter checked against the model and merged. One-line PolicyError on a folder that
+    is not ``what``."""
     torch_device = resolve_device(device)
     torch_dtype = resolve_dtype(dtype, torch_device)
     try:
-        tokenizer = AutoTokenizer.from_pretrained(path, local_files_only=True)
-        network = AutoModelForCausalLM.from_pretrained(
-            path, dtype=torch_dtype, local_files_only=True
-        )
+        tokenizer = preprocessor(path)
+        network = network_class.from_pretrained(path, dtype=torch_dtype, local_files_only=True)
     except MODEL_FOLDER_ERRORS as exc:
-        raise PolicyError(
-            f"cannot load {path} as a causal language model: {_first_line(exc)}"
-        ) from exc
+        raise PolicyError(f"cannot load {path} as {what}: {_first_line(exc)}") from exc
     adapter_path = None
     if adapter is not None:
         adapter_path = Path(adapter).expanduser()
@@ -325,6 +341,7 @@ def load_model(
     network.to(torch_device)
     network.eval()
     network.requires_grad_(False)
-    if tokenizer.pad_token_id is None:
-        tokenizer.pad_token = tokenizer.eos_token
+    text = getattr(tokenizer, "tokenizer", tokenizer)  # a processor holds its tokenizer
+    if text.pad_token_id is None:
+        text.pad_token = text.eos_token
     return LoadedModel(network, tokenizer, path, adapter_path, torch_device, torch_dtype)

@@ -25,7 +25,6 @@ Not thread-safe: one policy object per search thread/process.
 from __future__ import annotations
 
 import hashlib
-import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -38,10 +37,18 @@ from mctsep.policy.backends.hf.batched import (
     Prompt,
     candidate_trie,
     forward_many,
-    trie_rest,
     trie_sums,
 )
-from mctsep.policy.backends.hf.cache import PrefixCache, fork, supports_prefix_reuse
+from mctsep.policy.backends.hf.cache import PrefixCache, fork, prefill, supports_prefix_reuse
+from mctsep.policy.backends.hf.scoring import (
+    action_scores,
+    first_token_ids,
+    logprobs_in_chunks,
+    packed_rest,
+    softmax,
+    summed_logprobs,
+    yes_share,
+)
 from mctsep.policy.base import PolicyStats, greedy
 from mctsep.policy.prompts import CRITIC_QUESTION, SYSTEM_PROMPT, PromptRenderer
 
@@ -109,8 +116,8 @@ class HFPolicy:
         self.device = next(model.parameters()).device
         pad = tokenizer.pad_token_id
         self.pad_id = int(pad if pad is not None else self.renderer.end_of_turn_ids[-1])
-        self._yes_ids = self._first_token_ids(YES_WORDS)
-        self._no_ids = self._first_token_ids(NO_WORDS)
+        self._yes_ids = first_token_ids(tokenizer, YES_WORDS, self.device)
+        self._no_ids = first_token_ids(tokenizer, NO_WORDS, self.device)
 
     @property
     def dtype(self) -> str:
@@ -183,11 +190,7 @@ class HFPolicy:
         if len(candidates) == 1:  # the softmax of one score: no model call needed
             self.stats.prior_calls += 1
             return [1.0]
-        scores = self.scores(state, candidates)
-        top = max(scores)
-        weights = [math.exp(s - top) for s in scores]
-        total = sum(weights)
-        return [w / total for w in weights]
+        return softmax(self.scores(state, candidates))
 
     def act(self, state: State, candidates: Sequence[str]) -> str:
         return greedy(self.prior(state, candidates), candidates)
@@ -270,10 +273,7 @@ class HFPolicy:
     def scores(self, state: State, candidates: Sequence[str]) -> list[float]:
         """Each candidate's score as the assistant's reply: its mean or summed token
         log-probability (``action_score``)."""
-        found = self.action_logprobs(state, candidates)
-        if self.action_score == "sum":
-            return [total for total, _ in found]
-        return [total / length for total, length in found]
+        return action_scores(self.action_logprobs(state, candidates), self.action_score)
 
     def action_logprobs(
         self, state: State, candidates: Sequence[str]
@@ -286,12 +286,8 @@ class HFPolicy:
         ids = self.renderer.prompt_ids(state, candidates)
         kv, last_logits = self._prefill(ids, checkpoints=(len(self.renderer.prefix_ids(state)),))
         continuations = [self.renderer.continuation_ids(c) for c in candidates]
-        found: list[tuple[float, int]] = []
-        for start in range(0, len(continuations), self.score_batch):
-            chunk = continuations[start : start + self.score_batch]
-            totals = self._score_batch(kv, last_logits, chunk)
-            found += [(t, len(c)) for t, c in zip(totals, chunk, strict=True)]
-        return found
+        return logprobs_in_chunks(continuations, self.score_batch,
+                                  lambda chunk: self._score_batch(kv, last_logits, chunk))
 
     def _score_batch(
         self, kv: DynamicCache, last_logits: torch.Tensor, continuations: list[list[int]]
@@ -301,16 +297,14 @@ class HFPolicy:
         The first token of each continuation is scored with the prompt's last logits, so only
         each continuation minus its last token is fed to the model.
         """
-        first_lp = last_logits.log_softmax(-1)
-        firsts = [float(first_lp[c[0]]) for c in continuations]
-        if max(len(c) for c in continuations) == 1:
-            return firsts
-        if self.scoring == "packed":
-            rest = self._rest_packed(kv, continuations)
-        else:
-            rest = self._rest_batched(kv, continuations)
-        self.stats.forwards += 1
-        return [f + r for f, r in zip(firsts, rest, strict=True)]
+
+        def rest() -> list[float]:
+            self.stats.forwards += 1
+            if self.scoring == "packed":
+                return self._rest_packed(kv, continuations)
+            return self._rest_batched(kv, continuations)
+
+        return summed_logprobs(last_logits, continuations, rest)
 
     def _rest_batched(self, kv: DynamicCache, continuations: list[list[int]]) -> list[float]:
         """Candidates as a batch: the prompt cache repeated along the batch, right-padded rows.
@@ -356,24 +350,10 @@ class HFPolicy:
         this is several times faster (benchmarks/policy_speed.py). Returns each candidate's
         summed log-probability after its first token.
         """
-        prompt_len = kv.get_seq_length()
-        trie = candidate_trie(continuations, self.share_prefixes)
-        total = len(trie.inputs)
-        allowed = torch.ones((total, prompt_len + total), dtype=torch.bool)
-        allowed[:, prompt_len:] = trie.ancestry()
-        dtype = self.model.dtype
-        mask = torch.zeros((1, 1, total, prompt_len + total), dtype=dtype)
-        mask.masked_fill_(~allowed, torch.finfo(dtype).min)
-        with torch.inference_mode():
-            logits = self.model(
-                input_ids=torch.tensor([trie.inputs], device=self.device),
-                attention_mask=mask.to(self.device),
-                position_ids=(prompt_len + torch.tensor(trie.depth)).unsqueeze(0).to(self.device),
-                past_key_values=fork(kv),
-                use_cache=True,
-            ).logits[0]
+        rest, total = packed_rest(self.model, kv, continuations, share=self.share_prefixes,
+                                  start=kv.get_seq_length(), device=self.device)
         self.stats.tokens_scored += total
-        return trie_rest(logits, trie, len(continuations))
+        return rest
 
     # -- many prompts in one forward (search.lockstep) -----------------------------------------
 
@@ -398,11 +378,9 @@ class HFPolicy:
             for (i, continuations), p, out in zip(rows, prompts, forward_many(self, prompts),
                                                   strict=True):
                 sums = trie_sums(out.last_logits, out.node_logits, p.trie, continuations)
-                if self.action_score == "mean":
-                    sums = [t / len(c) for t, c in zip(sums, continuations, strict=True)]
-                top = max(sums)
-                weights = [math.exp(x - top) for x in sums]
-                found[i] = [w / sum(weights) for w in weights]
+                lengths = [len(c) for c in continuations]
+                found[i] = softmax(action_scores(list(zip(sums, lengths, strict=True)),
+                                                 self.action_score))
         return [f for f in found if f is not None]
 
     def critic_many(self, states: Sequence[State]) -> list[float]:
@@ -415,64 +393,28 @@ class HFPolicy:
         return [self._yes_share(out.last_logits) for out in forward_many(self, prompts)]
 
     def _yes_share(self, logits: torch.Tensor) -> float:
-        log_probs = logits.float().log_softmax(-1)
-        yes = torch.logsumexp(log_probs[self._yes_ids], 0)
-        no = torch.logsumexp(log_probs[self._no_ids], 0)
-        return float(torch.sigmoid(yes - no))
+        return yes_share(logits, self._yes_ids, self._no_ids)
 
     # -- prefill with reuse ------------------------------------------------------------------
 
     def _prefill(
         self, ids: list[int], checkpoints: Iterable[int] = ()
     ) -> tuple[DynamicCache, torch.Tensor]:
-        """KV cache and last-position logits for ``ids``, prefilling only what is not cached.
+        """KV cache and last-position logits for ``ids``, prefilling only what is not cached
+        (``cache.prefill``: the returned cache belongs to the prefix cache, fork it before
+        extending it; every checkpoint gets an entry of its own)."""
 
-        The returned cache belongs to the prefix cache: fork it before extending it. Every
-        ``checkpoint`` (a length, e.g. the state's prefix inside a prompt with candidates) gets
-        an entry of its own, a cropped view of the same tensors.
-        """
-        n = len(ids)
-        match = self.cache.lookup(ids) if self.reuse else None
-        if match is not None and match.entry is not None and match.length == n == len(match.entry):
-            self.stats.cache_hits += 1
-            self.stats.tokens_reused += n
-            return match.entry.kv, match.entry.last_logits
-        start = 0
-        if match is not None and match.entry is not None and match.length > 0:
-            start = min(match.length, n - 1)  # at least one new token yields the last logits
-            kv = fork(match.entry.kv)
-            kv.crop(start - len(match.entry))  # transformers 5: a negative count to remove
-            self.stats.cache_hits += 1
-        else:
-            kv = DynamicCache(config=self.model.config)
-            self.stats.cache_misses += 1
-        marks = sorted({c for c in checkpoints if start < c < n} | {n})
-        keep = torch.tensor([m - 1 - start for m in marks], device=self.device)
-        with torch.inference_mode():
-            logits = (
-                self.model(
-                    input_ids=torch.tensor([ids[start:]], device=self.device),
-                    past_key_values=kv,
-                    use_cache=True,
-                    logits_to_keep=keep,
-                )
-                .logits[0]
-                .float()
-            )
-        self.stats.forwards += 1
-        self.stats.tokens_prefilled += n - start
-        self.stats.tokens_reused += start
-        if self.reuse:
-            for i, mark in enumerate(marks[:-1]):
-                view = fork(kv)
-                view.crop(mark - n)
-                self.cache.put(ids[:mark], view, logits[i])
-            self.cache.put(ids, kv, logits[-1])
-        return kv, logits[-1]
+        def run(start: int, kv: DynamicCache, keep: torch.Tensor) -> torch.Tensor:
+            return self.model(
+                input_ids=torch.tensor([ids[start:]], device=self.device),
+                past_key_values=kv,
+                use_cache=True,
+                logits_to_keep=keep,
+            ).logits[0].float()
 
-    def _first_token_ids(self, words: Sequence[str]) -> torch.Tensor:
-        ids = sorted({self.tokenizer.encode(w, add_special_tokens=False)[0] for w in words})
-        return torch.tensor(ids, device=self.device)
+        return prefill(self.cache if self.reuse else None, ids, run, stats=self.stats,
+                       config=self.model.config, device=self.device, checkpoints=checkpoints)
+
 
     def reset_cache(self) -> None:
         """Drop every cached prefix (e.g. after the weights changed)."""
