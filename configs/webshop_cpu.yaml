@@ -29,6 +29,7 @@ train:
   reference: start
   precompute_reference: true
   max_length: 4096       # results pages are long: ten titles and prices per page
+  adapter_dtype: float16 # adapters rounded when trained: the run's archive holds them exactly
   gradient_checkpointing: false
 loop:
   iterations: 1
