@@ -44,8 +44,9 @@ def make_run(root: Path) -> Path:
     (root / ".lock").write_text("pid")  # hidden: never archived
     (root / "iter_1" / ".adapter_sft.pending").mkdir()
     (root / "iter_1" / ".adapter_sft.pending" / "half.bin").write_bytes(b"x")
-    (root / "report").mkdir()
-    (root / "report" / "index.html").write_text("<html>")
+    (root / "report.html").write_text("<html>")  # the report: drawn again, never archived
+    (root / "plots").mkdir()
+    (root / "plots" / "success.png").write_bytes(b"png")
     return root
 
 
@@ -99,7 +100,8 @@ def test_unpack_restores_files_mtimes_and_the_trained_dtype(tmp_path: Path) -> N
     for rel in ("config.yaml", "iter_1/search/dpo.jsonl", "iter_1/search/trees/t.json"):
         assert (fresh / rel).read_bytes() == (run / rel).read_bytes()
         assert (fresh / rel).stat().st_mtime_ns == (run / rel).stat().st_mtime_ns
-    assert not (fresh / ".lock").exists() and not (fresh / "report").exists()
+    assert not (fresh / ".lock").exists() and not (fresh / "report.html").exists()
+    assert not (fresh / "plots").exists()
     original = load_file(str(run / "iter_1/adapter/adapter_model.safetensors"))
     restored = load_file(str(fresh / "iter_1/adapter/adapter_model.safetensors"))
     assert restored["a.lora_A.weight"].dtype == torch.float32  # as trained

@@ -36,7 +36,9 @@ from mctsep.core.files import read_json
 MANIFEST = "ARCHIVE.json"
 FORMAT = 1
 ADAPTER_FILE = "adapter_model.safetensors"
-SKIPPED_DIRS = ("report",)
+# the report (`mctsep report` draws it again from the files): report.html, plots/, trees/ at the
+# run's top level (a search's trees lie deeper, in iter_<i>/search/trees/, and are archived)
+REPORT = ("report.html", "plots", "trees")
 GZIPPED = (".json", ".jsonl")
 SIXTEEN_BITS = ("float16", "bfloat16")
 FLOAT_CODES = {"F64": "float64", "F32": "float32", "F16": "float16", "BF16": "bfloat16"}
@@ -65,7 +67,7 @@ def _sources(run: Path) -> list[Path]:
         rel = path.relative_to(run)
         if not path.is_file() or any(p.startswith(".") for p in rel.parts):
             continue
-        if rel.parts[0] in SKIPPED_DIRS:
+        if rel.parts[0] in REPORT:
             continue
         found.append(path)
     return found

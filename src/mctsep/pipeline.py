@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import gc
 import hashlib
+import json
 import shutil
+import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -29,6 +31,7 @@ from mctsep.config import ConfigError, RunConfig
 from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.errors import TrainError
+from mctsep.core.frames import FrameStore
 from mctsep.core.layout import RunLayout
 from mctsep.core.sampling import stratified
 from mctsep.envs import registry
@@ -79,9 +82,9 @@ class Pipeline:
         self.bars = bars  # a rich Progress (or None) shared by the long stages
         self.source = task_source(cfg.env.name, cfg.env.data_path)
         self._env: Env | None = None
-        from mctsep.policy.backends.hf.loading import resolve_model_path
+        from mctsep.policy.factory import model_path
 
-        self.base_model = str(resolve_model_path(cfg.policy.model))
+        self.base_model = str(model_path(cfg.policy))  # what every training stage fine-tunes
         self.check()
 
     def check(self) -> None:
@@ -99,36 +102,42 @@ class Pipeline:
     @property
     def env(self) -> Env:
         if self._env is None:
-            self._env = make_env(self.cfg.env.name, max_steps=self.cfg.env.max_steps)
+            env = self.cfg.env
+            self._env = make_env(env.name, max_steps=env.max_steps, mode=env.mode)
         return self._env
 
     # -- the whole algorithm -----------------------------------------------------------------
 
     def run(self) -> None:
         save_config(self.cfg, self.layout)
-        loop = self.cfg.loop
+        loop, layout = self.cfg.loop, self.layout
         # D_expert first, before the base evaluation: replaying walkthroughs takes seconds, and a
         # cap shorter than them is an error better met before anything expensive runs.
-        self.expert_rows_file()
+        self.stage("D_expert", self.expert_rows_file)
         if loop.eval_base:
-            self.evaluate(None, self.layout.eval_base, "base model")
-            self.pack()
-        self.expert_sft()
-        self.pack()
-        self.evaluate(self.layout.adapter(0), self.layout.eval(0), "after expert SFT")
-        self.pack()
+            self.stage("eval: base model", self.evaluate, None, layout.eval_base, "base model")
+        self.stage("expert SFT", self.expert_sft)
+        self.stage("eval: after expert SFT", self.evaluate, layout.adapter(0), layout.eval(0),
+                   "after expert SFT")
         for i in range(1, loop.iterations + 1):
-            self.search(i)
-            self.pack()
-            self.sft_on_b(i)
+            self.stage(f"iteration {i}: search", self.search, i)
+            self.stage(f"iteration {i}: SFT on B", self.sft_on_b, i)
             if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
-                self.evaluate(self.layout.adapter_sft(i), self.layout.eval_sft(i),
-                              f"after SFT on B {i}")
-            self.pack()
-            self.dpo_on_p(i)
-            self.pack()
-            self.evaluate(self.layout.adapter(i), self.layout.eval(i), f"after iteration {i}")
-            self.pack()
+                self.stage(f"iteration {i}: eval after SFT on B", self.evaluate,
+                           layout.adapter_sft(i), layout.eval_sft(i), f"after SFT on B {i}")
+            self.stage(f"iteration {i}: DPO on P", self.dpo_on_p, i)
+            self.stage(f"iteration {i}: eval after DPO", self.evaluate, layout.adapter(i),
+                       layout.eval(i), f"after iteration {i}")
+
+    def stage(self, name: str, work: Callable[..., Any], *args: Any) -> None:
+        """Run one stage (it skips itself when done), add its wall time to ``timings.json``
+        (killed or not: a resumed stage's time is the sum of its attempts), then pack."""
+        start = time.perf_counter()
+        try:
+            work(*args)
+        finally:
+            add_time(self.layout, name, time.perf_counter() - start)
+        self.pack()
 
     def pack(self) -> None:
         """Bring the archive up to date (nothing without one; unchanged files are skipped)."""
@@ -178,7 +187,9 @@ class Pipeline:
             self.say(f"phase 1: warning: {data.not_won} of {len(tasks)} walkthroughs do not win "
                      f"within env.max_steps={cap} (longest: {data.longest_plan} steps); "
                      "they are left out of D_expert")
-        return sft_rows(data.trajectories, self.cfg.policy)
+        # a visual environment's frames go beside the rows (iter_0/frames/<sha>.png)
+        frames = FrameStore(self.layout.iteration(0) / "frames")
+        return sft_rows(data.trajectories, self.cfg.policy, frames)
 
     def search(self, i: int) -> None:
         from mctsep.collect import collect, make_searcher, read_failures
@@ -282,13 +293,14 @@ class Pipeline:
         tasks = self.eval_tasks()
         policy = self._policy(adapter)
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
+        spec = registry.get(self.cfg.env.name)
         meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
                 "adapter": str(adapter) if adapter else None, "stage": label,
-                "env": self.cfg.env.name, "split": self.cfg.loop.eval_split,
-                "metric": registry.get(self.cfg.env.name).metric}
+                "env": self.cfg.env.name, "mode": spec.mode(self.cfg.env.mode),
+                "split": self.cfg.loop.eval_split, "metric": spec.metric}
         report = evaluate(
             tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
-            columns=registry.get(self.cfg.env.name).task_types,
+            columns=spec.task_types,
             on_episode=(lambda _e, _r: self.bars.advance(job)) if self.bars else None,
         )
         del policy
@@ -357,6 +369,18 @@ def split_by_task(
         forced = tasks[-1]  # keep at least one task out, or there is nothing to measure
         return [r for r in rows if r["task"] != forced], [r for r in rows if r["task"] == forced]
     return [r for r in rows if not held(r["task"])], [r for r in rows if held(r["task"])]
+
+
+def add_time(layout: RunLayout, stage: str, seconds: float) -> None:
+    """Add ``seconds`` to ``stage``'s wall time in the run's ``timings.json`` (stages in the
+    order they first ran; a stage found done adds a fraction of a second)."""
+    path = layout.timings
+    try:
+        timings = json.loads(path.read_text()) if path.is_file() else {}
+    except ValueError:  # a damaged file loses the record, never the run
+        timings = {}
+    timings[stage] = round(float(timings.get(stage, 0.0)) + seconds, 1)
+    write_json(path, timings, indent=1)
 
 
 def _adapter_stage(

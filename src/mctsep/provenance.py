@@ -51,9 +51,12 @@ def policy_settings(cfg: PolicyConfig) -> dict[str, Any]:
 
 
 def data_settings(cfg: RunConfig) -> dict[str, Any]:
+    """The environment's name, data version and observation mode (as configured: None is the
+    environment's default, which every folder made before modes existed was played in)."""
     from mctsep.envs import registry
 
-    return {"name": cfg.env.name, "version": registry.get(cfg.env.name).version(cfg.env.data_path)}
+    return {"name": cfg.env.name, "version": registry.get(cfg.env.name).version(cfg.env.data_path),
+            "mode": cfg.env.mode}
 
 
 def search_settings(cfg: RunConfig, engine_max_steps: int) -> dict[str, Any]:

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
+import pytest
 from rich.table import Table
 
-from mctsep.cli.run_cmd import stage_table
+from mctsep.cli.app import main
+from mctsep.cli.run_cmd import stage_table, timings_table
+from mctsep.core.layout import RunLayout
+from mctsep.pipeline import add_time
 from tests.report.runs import full_run, shop_report, shop_run
 
 ALFWORLD_COLUMNS = ["stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)", "|B|",
@@ -65,3 +71,24 @@ def test_a_damaged_eval_leaves_its_row_out(tmp_path: Path) -> None:
     got = rows(stage_table(root))
     assert [r["stage"] for r in got] == ["base model", "after expert SFT",
                                          "after MCTS-EP iteration 1"]
+
+
+def test_wall_times_add_up_over_resumed_attempts_and_print_in_order(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = full_run(tmp_path / "run")
+    layout = RunLayout(root)
+    add_time(layout, "expert SFT", 90.0)
+    add_time(layout, "iteration 1: search", 600.0)
+    add_time(layout, "expert SFT", 30.0)  # the stage resumed after a kill
+    assert json.loads(layout.timings.read_text()) == {"expert SFT": 120.0,
+                                                      "iteration 1: search": 600.0}
+    assert rows(timings_table(root)) == [{"stage": "expert SFT", "minutes": "2.0"},
+                                         {"stage": "iteration 1: search", "minutes": "10.0"}]
+    layout.timings.write_text("{not json")
+    add_time(layout, "eval: base model", 6.0)  # a damaged record is started over, not fatal
+    assert json.loads(layout.timings.read_text()) == {"eval: base model": 6.0}
+    assert main(["report", str(root), "--tables"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"\| after MCTS-EP iteration 1 +\|", out)  # markdown: piped, not a tty
+    assert re.search(r"\| eval: base model +\| +0\.1 \|", out)

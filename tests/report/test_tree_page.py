@@ -1,4 +1,5 @@
-"""The tree viewer: the played path and won nodes highlighted, big trees kept light."""
+"""The tree viewer: the played path and won nodes highlighted, big trees kept light, a visual
+tree's frames shown as thumbnails of the run's own files."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import time
 from pathlib import Path
 
 from mctsep.report.tree_page import render_tree_page, tree_facts
+from mctsep.search.mcts import MCTS
 from mctsep.search.tree import ROOT, Tree
 from tests.report.runs import MISLEADING, search_tree
 from tests.search.fakes import TASK
@@ -110,3 +112,38 @@ def test_a_few_thousand_nodes_stay_light() -> None:
     # Candidate lists only at the move roots; elsewhere just their count.
     assert html.count("<li>take object 39 from receptacle 4</li>") == len(tree.moves)
     assert tree_facts(tree.to_json())["won"] is True
+
+
+def test_a_visual_trees_page_shows_each_nodes_frame_and_note(tmp_path: Path) -> None:
+    """Thumbnails link the run's own PNG files (relative to the page); notes are printed."""
+    from mctsep.collect.writer import frames_dir
+    from mctsep.report.build import write_tree_pages
+    from mctsep.report.data import load_run
+    from tests.report.runs import full_run
+    from tests.search.test_notes import CFG, DescribingPolicy, VisualFakeEnv
+
+    root = full_run(tmp_path / "run")
+    search = root / "iter_1" / "search"
+    tree = MCTS(VisualFakeEnv(max_steps=6), DescribingPolicy(), CFG).search(TASK)
+    tree.save(search / "trees" / "visual.json", frames_dir(search))
+    rows = write_tree_pages(load_run(root))
+    assert {r["task"] for r in rows} >= {"visual", "fake__door"}
+    page = root / "trees" / "iter_1__visual.html"
+    html = page.read_text()
+    sources = re.findall(r"<img class=\"frame\" src=\"([^\"]+)\"", html)
+    visited = [n for n in tree.nodes if n.visited]
+    assert len(sources) >= len(visited)  # every visited node, and the played moves again
+    assert {s.rsplit("/", 1)[1][:-4] for s in sources} == {n.frame for n in visited}
+    assert all((page.parent / s).resolve().is_file() for s in sources)  # the run's own files
+    assert all(s.startswith("../iter_1/search/frames/") for s in sources)
+    noted = [n for n in tree.nodes if n.note]
+    assert noted and all(n.note in html for n in noted)
+    text = (root / "trees" / "iter_1__fake__door.html").read_text()
+    assert "<img class=\"frame\"" not in text and "what_you_see" not in text
+
+
+def test_a_crafted_frame_name_is_not_put_in_the_page() -> None:
+    data = search_tree(MISLEADING).to_json()
+    data["nodes"][0]["frame"] = "\"><script>alert(1)</script>"
+    html = render_tree_page(data, "t", frames="../frames")
+    assert "<script>alert" not in html and "<img class=\"frame\"" not in html

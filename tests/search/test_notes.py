@@ -98,7 +98,7 @@ def test_a_text_policy_writes_no_notes_and_its_json_has_no_note_keys() -> None:
     assert all(tree.state(i).notes == () for i, n in enumerate(tree.nodes) if n.visited)
     assert tree.state(tree.moves[-1]).frame is not None  # frames come from the environment
     plain = MCTS(FakeEnv(max_steps=6), FakePolicy(), CFG).search(TASK)
-    assert plain.frames == {} and plain.state(plain.moves[-1]).frames == ()
+    assert plain.images == {} and plain.state(plain.moves[-1]).frames == ()
     assert plain.decisions() == tree.decisions()
 
 

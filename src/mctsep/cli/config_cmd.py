@@ -35,6 +35,9 @@ def config(
     file: Path | None = CONFIG,
     preset: str | None = typer.Option(None, help=f"A run preset: {', '.join(RUN_PRESETS)}."),
     sets: list[str] = SET,
+    env: str | None = typer.Option(
+        None, "--env", help="The environment the preset is for (default: alfworld; the "
+        "paper_visual preset needs one with a visual mode: babyai)."),
     list_keys: bool = typer.Option(False, "--keys", help="List every key, default and meaning."),
 ) -> None:
     """Print the config that --config / --preset / --set resolve to (YAML), or every key."""
@@ -46,6 +49,6 @@ def config(
             table.add_row(key, repr(default), help_text)
         print_table(console, table)
         return
-    cfg = build_config(file, preset, sets, default_preset="cpu")
+    cfg = build_config(file, preset, sets, default_preset="cpu", env=env)
     console.print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="",
                   highlight=False, markup=False)

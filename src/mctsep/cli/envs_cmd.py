@@ -8,6 +8,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from mctsep.cli.options import MODE
 from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.envs import registry
@@ -153,11 +154,13 @@ def play(
     env: str = EnvOpt,
     data: str | None = DataOpt,
     max_steps: int = typer.Option(50, help="Episode length cap."),
+    mode: str | None = MODE,
 ) -> None:
-    """Play a task by hand. Type a command; 'actions' lists admissible ones, 'undo', 'quit'."""
+    """Play a task by hand. Type a command; 'actions' lists admissible ones, 'undo', 'quit'.
+    In a visual mode only the observations' text is printed (the frames are for a model)."""
     tasks = task_source(env, data).tasks(split or registry.get(env).eval_split)
     chosen = _pick(tasks, task)
-    game = make_env(env, max_steps=max_steps)
+    game = make_env(env, max_steps=max_steps, mode=mode)
     console.print(f"[bold]{chosen.task_type}[/] {chosen.id}", highlight=False)
     console.print(game.reset(chosen), highlight=False)
     history = [game.snapshot()]

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.markdown import Markdown
 
-from mctsep.cli.options import CONFIG, SET, build_config
+from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.config import ConfigError
 from mctsep.core.atomic import atomic_open
@@ -31,6 +31,7 @@ def evaluate(
     env: str | None = typer.Option(
         None, "--env", help="A registered environment (default: alfworld)."
     ),
+    mode: str | None = MODE,
     split: str | None = typer.Option(None, help="Split to evaluate on (default: the env's)."),
     limit: int | None = typer.Option(
         None, min=1, help="The first N tasks of the split, in order."
@@ -55,7 +56,8 @@ def evaluate(
     if decode not in ("score", "generate"):
         raise ConfigError(f"--decode must be 'score' or 'generate', not '{decode}'")
     cfg = build_config(config, None, sets, env=env, flags={
-        "env.data_path": data, "env.max_steps": max_steps, "policy.model": model,
+        "env.data_path": data, "env.max_steps": max_steps, "env.mode": mode,
+        "policy.model": model,
         "policy.adapter": adapter,
     })
     spec = registry.get(cfg.env.name)
@@ -78,9 +80,10 @@ def _play(
 
     with console.status("loading the policy"):
         policy = make_policy(cfg.policy)
-    game = spec.make(cfg.env.max_steps)
+    game = spec.engine(cfg.env.max_steps, cfg.env.mode)
     meta = {"model": cfg.policy.model or "SmolLM2-135M-Instruct", "adapter": cfg.policy.adapter,
-            "env": cfg.env.name, "split": split, "decode": decode, "metric": spec.metric}
+            "env": cfg.env.name, "mode": spec.mode(cfg.env.mode), "split": split,
+            "decode": decode, "metric": spec.metric}
     wins = 0
     with task_progress(console) as bar:
         job = bar.add_task(f"eval on {split}", total=len(tasks))

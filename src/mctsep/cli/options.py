@@ -1,4 +1,5 @@
-"""The options every command shares: ``--config FILE``, ``--preset NAME``, ``--set key=value``.
+"""The options every command shares: ``--config FILE``, ``--preset NAME``, ``--set key=value``
+(and ``--mode`` of the commands that build an environment).
 
 One config tree (``mctsep.config``) is the source of every default. A command starts from a
 config file or a preset, applies its everyday flags (``--env``, ``--model``, ...), then every
@@ -17,6 +18,11 @@ from mctsep.core.errors import ConfigError
 
 CONFIG = typer.Option(
     None, "--config", help="A RunConfig YAML (configs/*.yaml, a run's config.yaml)."
+)
+MODE = typer.Option(
+    None, "--mode", help="How the environment shows observations: text or visual (env.mode; "
+    "default: the environment's own, text). BabyAI has both; the visual mode's frames are for "
+    "--set policy.backend=vlm.",
 )
 SET = typer.Option(
     [], "--set", metavar="KEY=VALUE",

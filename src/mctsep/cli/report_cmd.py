@@ -12,8 +12,19 @@ console = Console()
 
 def report(
     run: Path = typer.Argument(..., help="A run folder (the --out of a training run)."),
+    tables: bool = typer.Option(False, "--tables", help="Print the run's stage and wall-time "
+                                "tables instead (markdown when piped: a results README's table)."),
 ) -> None:
     """Write report.html, plots/ and trees/ inside RUN; open report.html in any browser."""
+    if tables:
+        from mctsep.cli.run_cmd import stage_table, timings_table
+        from mctsep.cli.tables import print_table
+        from mctsep.report.data import check_run_dir
+
+        check_run_dir(run)
+        print_table(console, stage_table(run))
+        print_table(console, timings_table(run))
+        return
     from mctsep.report import build_report
 
     with console.status("drawing the report"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -11,7 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from mctsep.cli.options import CONFIG, SET, build_config
+from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.config import (
@@ -41,6 +42,7 @@ def run(
     env: str | None = typer.Option(
         None, "--env", help="A registered environment (default: alfworld)."
     ),
+    mode: str | None = MODE,
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
     iterations: int | None = typer.Option(None, min=0, help="T, the MCTS-EP iterations."),
     workers: int | None = typer.Option(None, min=1, help="Ray workers for search (1: no Ray)."),
@@ -73,9 +75,10 @@ def run(
         elif out is not None:
             raise ConfigError("--resume DIR continues DIR in place: drop --out (it names where "
                               "to unpack only when DIR is an archive)")
-        if config is not None or preset is not None or env or model or iterations:
+        if config is not None or preset is not None or env or mode or model or iterations:
             raise ConfigError("--resume continues a run with its own config.yaml: drop --config, "
-                              "--preset, --env, --model and --iterations (or start a new --out)")
+                              "--preset, --env, --mode, --model and --iterations (or start a "
+                              "new --out)")
         bad = [s for s in sets if not s.startswith("parallel.")]
         if bad:
             raise ConfigError(f"--resume with --set {bad[0]}: only parallel.* may change when "
@@ -93,7 +96,7 @@ def run(
             raise ConfigError(f"{out} already holds a run: continue it with --resume {out}, or "
                               "pass --force to start it over")
         cfg = build_config(config, preset, sets, default_preset="cpu", env=env, flags={
-            "policy.model": model, "loop.iterations": iterations, **scale,
+            "env.mode": mode, "policy.model": model, "loop.iterations": iterations, **scale,
         })
         root = out
     execute(cfg, root, force=force, archive=archive)
@@ -113,6 +116,7 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
         with claim(root, "run", run_settings(cfg), force=force):
             pipeline.run()
     print_table(console, stage_table(root))
+    print_table(console, timings_table(root))
     try:
         from mctsep.report import build_report
 
@@ -153,6 +157,21 @@ def stage_table(root: Path) -> Table:
     return table
 
 
+def timings_table(root: Path) -> Table:
+    """Wall time of every stage that ran (``timings.json``), summed over resumed attempts."""
+    path = RunLayout(root).timings
+    try:
+        timings = json.loads(path.read_text()) if path.is_file() else {}
+    except ValueError:
+        timings = {}
+    table = Table(title="wall time per stage (this machine; summed over resumed attempts)")
+    table.add_column("stage")
+    table.add_column("minutes", justify="right")
+    for stage, seconds in timings.items():
+        table.add_row(stage, f"{seconds / 60:.1f}")
+    return table
+
+
 def summary_label(stage: Stage) -> str:
     """A stage as the run's summary names it: what the policy had been through."""
     if stage.iteration is None:
@@ -186,7 +205,8 @@ def _held_out_accuracy(pref: dict[str, Any] | None) -> str:
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="Run folder (resumes if present)."),
     env: str | None = typer.Option(
-        None, help="alfworld or generated (default: alfworld when ALFWORLD_DATA is set)."
+        None, help="alfworld, generated or webshop (default: alfworld when ALFWORLD_DATA is "
+        "set, else generated)."
     ),
 ) -> None:
     """The main job on the embedded default: base model, after expert SFT, after one MCTS-EP

@@ -8,7 +8,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from mctsep.cli.options import CONFIG, SET, build_config
+from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.config import ConfigError
@@ -25,6 +25,7 @@ def search(
     env: str | None = typer.Option(
         None, "--env", help="A registered environment (default: alfworld)."
     ),
+    mode: str | None = MODE,
     split: str | None = typer.Option(
         None, help="Split to take tasks from (default: the env's train split)."
     ),
@@ -66,9 +67,9 @@ def search(
     if sample not in ("first", "stratified"):
         raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
     cfg = build_config(config, preset, sets, env=env, flags={
-        "env.data_path": data, "policy.model": model, "policy.adapter": adapter,
-        "policy.dtype": dtype, "search.seed": seed, "parallel.workers": workers,
-        "parallel.batch_tasks": batch_tasks,
+        "env.data_path": data, "env.mode": mode, "policy.model": model,
+        "policy.adapter": adapter, "policy.dtype": dtype, "search.seed": seed,
+        "parallel.workers": workers, "parallel.batch_tasks": batch_tasks,
     })
     name = cfg.env.name
     split = split or registry.get(name).train_split
@@ -164,7 +165,8 @@ def verify(
             except TypeError as exc:
                 raise DataError(f"{path}: a row's task is not a task mctsep wrote ({exc})") from exc
             if task.env not in engines:  # no step cap: a trajectory is replayed whole
-                engines[task.env] = engine_of(task).make(10_000)
+                engines[task.env] = engine_of(task).engine(10_000)  # wins are the same in
+                # every mode: the default one replays
             env = engines[task.env]
             env.reset(task)
             steps = [env.step(a) for a in row["actions"]]

@@ -63,7 +63,7 @@ def make_searcher(
     from mctsep.policy.factory import make_policy
 
     def new_game() -> Env:
-        return make_env(env.name, max_steps=env.max_steps)
+        return make_env(env.name, max_steps=env.max_steps, mode=env.mode)
 
     game = engine if engine is not None else new_game()
     return InProcessSearcher(game, (build_policy or make_policy)(policy), search,

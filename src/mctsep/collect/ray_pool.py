@@ -58,17 +58,20 @@ class SearchWorker:
         torch.set_num_threads(spec.threads)
         self.data_path = spec.env.data_path
         self.policy = make_policy(spec.policy)
-        game = make_env(spec.env.name, max_steps=spec.env.max_steps)
+        game = make_env(spec.env.name, max_steps=spec.env.max_steps, mode=spec.env.mode)
         self.mcts = MCTS(game, self.policy, spec.search)
 
     def pid(self) -> int:
         return os.getpid()
 
-    def search(self, task: dict[str, Any]) -> dict[str, Any]:
+    def search(self, task: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The tree as JSON and the pixels of the frames it names (a visual environment's;
+        the driver writes them with the tree)."""
         from mctsep.envs.registry import resolve_task
 
         fresh_cache(self.policy)
-        return self.mcts.search(resolve_task(task, self.data_path)).to_json()
+        tree = self.mcts.search(resolve_task(task, self.data_path))
+        return tree.to_json(), tree.images
 
 
 def init_ray(address: str | None = None) -> None:
@@ -199,7 +202,9 @@ class RayPool:
             for ref in done:
                 worker, task, _ = running.pop(ref)
                 try:
-                    tree = Tree.from_json(ray.get(ref))
+                    data, images = ray.get(ref)
+                    tree = Tree.from_json(data)
+                    tree.images = images
                 except RayActorError as exc:
                     retire(worker)
                     idle.extend(spawn())

@@ -3,6 +3,8 @@
 Layout of an output folder::
 
     trees/<task>.json       one search tree per task (written when its search finishes)
+    frames/<sha>.png        a visual environment's frames, named by content, which the trees
+                            and the rows reference (written with each tree)
     trajectories.jsonl      B: one line per successful trajectory {task, actions, source}
     sft.jsonl, dpo.jsonl    B and P as TRL rows (train.datasets)
     summary.json            per-task cost and yield
@@ -25,6 +27,7 @@ from mctsep.config import PolicyConfig, SearchConfig
 from mctsep.core import failpoints
 from mctsep.core.atomic import write_json
 from mctsep.core.files import read_json
+from mctsep.core.frames import FrameStore
 from mctsep.core.types import Task
 from mctsep.envs.registry import slug_of
 from mctsep.search.extract import Preference, preference_pairs, success_trajectories
@@ -34,6 +37,11 @@ from mctsep.train.datasets import dpo_rows, sft_rows, write_jsonl
 
 def tree_name(task: Task) -> str:
     return slug_of(task) + ".json"
+
+
+def frames_dir(out: Path) -> Path:
+    """Where a collection keeps its frames: ``frames/`` beside ``trees/``."""
+    return out / "frames"
 
 
 def collect(
@@ -63,7 +71,7 @@ def collect(
             on_task(yields[task.id])
 
     def deliver(task: Task, tree: Tree, attempts: int) -> None:
-        tree.save(out / "trees" / tree_name(task))
+        tree.save(out / "trees" / tree_name(task), frames_dir(out))
         record(task, tree, False, attempts)
         failpoints.reached("collect.task")
 
@@ -129,8 +137,9 @@ def write_datasets(
         ({"task": asdict(t.task), "actions": list(t.actions), "source": t.source}
          for t in trajectories),
     )
-    write_jsonl(out / "sft.jsonl", sft_rows(trajectories, policy_cfg))
-    write_jsonl(out / "dpo.jsonl", dpo_rows(pairs, policy_cfg))
+    frames = FrameStore(frames_dir(out))
+    write_jsonl(out / "sft.jsonl", sft_rows(trajectories, policy_cfg, frames))
+    write_jsonl(out / "dpo.jsonl", dpo_rows(pairs, policy_cfg, frames))
     return len(trajectories), len(pairs)
 
 

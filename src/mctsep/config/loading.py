@@ -41,6 +41,11 @@ INTRODUCED: dict[str, Any] = {
     "policy.state_representation": "selective",
     "policy.note_tokens": 64,
     "loop.unseen_search_tasks": False,
+    # before env.mode every environment had one mode; before the vlm trainers no LoRA was on a
+    # vision tower (these two only matter to a vision-language base model)
+    "env.mode": None,
+    "train.vision_sft": True,
+    "train.vision_dpo": False,
 }
 
 
@@ -109,7 +114,8 @@ def parse_override(text: str) -> tuple[str, Any]:
 def apply_overrides(cfg: M, overrides: list[str] | dict[str, Any], where: str = "--set") -> M:
     """``cfg`` with each ``key.path=value`` set, validated as a whole (a new object)."""
     items = overrides.items() if isinstance(overrides, dict) else map(parse_override, overrides)
-    data = cfg.model_dump(mode="python")
+    dump = getattr(cfg, "dump_for_overrides", None)  # RunConfig: derived values re-derived
+    data = dump() if dump is not None else cfg.model_dump(mode="python")
     for key, value in items:
         key = RENAMED.get(key, key)
         *parents, leaf = key.split(".")

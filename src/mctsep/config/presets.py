@@ -1,8 +1,10 @@
 """Named starting points: search budgets, training scales, and whole runs.
 
 A preset is a partial config; the CLI applies ``--set`` overrides on top of it. Run presets:
-``paper`` (the paper's settings), ``cpu`` (SmolLM2-135M visibly learning on a laptop CPU),
-``tiny`` (seconds, for smoke runs and tests) and ``demo`` (the README's main job).
+``paper`` (the paper's settings), ``paper_visual`` (the paper's multi-modal settings: the vlm
+backend on the environment's visual mode; give it ``--model`` a vision-language model folder),
+``cpu`` (SmolLM2-135M visibly learning on a laptop CPU), ``tiny`` (seconds, for smoke runs and
+tests) and ``demo`` (the README's main job).
 """
 
 from __future__ import annotations
@@ -29,6 +31,21 @@ SEARCH_PRESETS: dict[str, dict[str, Any]] = {
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     # The paper's single-modal setting (TrainConfig's defaults).
     "paper": {},
+    # The paper's multi-modal setting (Qwen2-VL-7B): "unfreezing the vision tower during
+    # fine-tuning with a learning rate of 1e-4 and a batch size of 4 per device. For multi-modal
+    # DPO, only the backbone is fine-tuned, with the learning rate reduced to 5e-6"; LoRA rank
+    # 16, sigmoid loss, beta 0.5 as in every setting. What it does not restate (2048 tokens,
+    # cosine, 2 epochs, 8 accumulation steps) is the single-modal setting's.
+    "paper_visual": {
+        "learning_rate": 1e-4,
+        "dpo_learning_rate": 5e-6,
+        "batch_size": 4,
+        "vision_sft": True,
+        "vision_dpo": False,
+        "lora_rank": 16,
+        "loss_type": "sigmoid",
+        "beta": 0.5,
+    },
     # SmolLM2-135M on a small CPU: forward + backward of a 400-token row takes ~5-8 s on 2
     # busy cores, so a stage of 20 steps x 2 rows takes ~5 minutes. Shorter prompts, a bounded
     # number of steps and a LoRA-sized learning rate (on one fixed batch the SFT loss halves in
@@ -79,26 +96,32 @@ def demo_config(env: str) -> RunConfig:
     dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16 kernels)."""
     from mctsep.envs import registry
 
+    spec = registry.get(env)
+    # WebShop's rows are ~3x longer (a results page lists ten titles and prices: a walkthrough
+    # is ~1,800 tokens against ALFWorld's ~600), so its demo imitates 16 walkthroughs, keeps
+    # rows up to 4,096 tokens, and caps a generated query at 48 tokens.
+    shop = spec.metric == "reward"
     return RunConfig(
         env=EnvConfig(name=env, max_steps=15),
-        policy=PolicyConfig(list_candidates=False),
+        policy=PolicyConfig(list_candidates=False, **({"max_new_tokens": 48} if shop else {})),
         search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
-        # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows
+        # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows (WebShop: 4)
         train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
-                           max_length=2048),
+                           max_length=4096 if shop else 2048),
         loop=LoopConfig(
-            iterations=1, expert_split="train", expert_tasks=64, search_split="train",
-            search_tasks=2, eval_split=registry.get(env).eval_split, eval_limit=6,
-            eval_sample="stratified",
+            iterations=1, expert_split=spec.train_split, expert_tasks=16 if shop else 64,
+            search_split=spec.train_split, search_tasks=2, eval_split=spec.eval_split,
+            eval_limit=6, eval_sample="stratified",
         ),
     )
 
 
 def run_preset(name: str, env: str = "alfworld") -> RunConfig:
-    """A whole run's config: ``paper``, ``cpu``, ``tiny`` or ``demo``, on ``env``."""
+    """A whole run's config: ``paper``, ``paper_visual``, ``cpu``, ``tiny`` or ``demo``, on
+    ``env`` (``paper_visual`` needs an environment with a visual mode: BabyAI)."""
     if name == "demo":
         return demo_config(env)
-    search = {"paper": "paper", "cpu": "paper", "tiny": "tiny"}
+    search = {"paper": "paper", "paper_visual": "paper", "cpu": "paper", "tiny": "tiny"}
     if name not in search:
         raise ConfigError(f"unknown run preset '{name}': choose one of {', '.join(RUN_PRESETS)}")
     from mctsep.envs import registry
@@ -106,8 +129,10 @@ def run_preset(name: str, env: str = "alfworld") -> RunConfig:
     spec = registry.get(env)
     loop = LoopConfig(expert_split=spec.train_split, search_split=spec.train_split,
                       eval_split=spec.eval_split)
-    return RunConfig(env=EnvConfig(name=env), search=search_preset(search[name]),
-                     train=train_preset(name), loop=loop)
+    visual = name == "paper_visual"
+    return RunConfig(env=EnvConfig(name=env, mode="visual" if visual else None),
+                     policy=PolicyConfig(backend="vlm" if visual else "hf"),
+                     search=search_preset(search[name]), train=train_preset(name), loop=loop)
 
 
-RUN_PRESETS = ("paper", "cpu", "tiny", "demo")
+RUN_PRESETS = ("paper", "paper_visual", "cpu", "tiny", "demo")

@@ -30,6 +30,11 @@ class EnvConfig(Section):
     data_path: Path | None = Field(None, description=(
         "The environment's data folder (ALFWorld: the folder holding json_2.1.1/); None: "
         "$ALFWORLD_DATA."))
+    mode: str | None = Field(None, description=(
+        "How observations are given, where the environment has modes: 'text' or 'visual' "
+        "(BabyAI: BabyAI-Text's description of the view, or its RGB frame, which the vlm "
+        "backend sees); None: the environment's default (text). ALFWorld's visual mode needs "
+        "AI2-THOR, which downloads its simulator at run time: not available here."))
 
     @field_validator("name")
     @classmethod
@@ -38,6 +43,14 @@ class EnvConfig(Section):
 
         registry.get(name)  # EnvError naming the registered environments
         return name
+
+    @model_validator(mode="after")
+    def _known_mode(self) -> EnvConfig:
+        if self.mode is not None:
+            from mctsep.envs import registry
+
+            registry.get(self.name).mode(self.mode)  # EnvError naming the env's modes
+        return self
 
 
 class HFConfig(Section):
@@ -54,6 +67,10 @@ class HFConfig(Section):
     score_batch: int = Field(64, ge=1, description=(
         "Candidates scored per forward (memory grows with this x prompt length for 'batched')."))
 
+
+# Backends whose policy answers the paper's JSON {"what_you_see", "action"} (the Multi-Modal
+# Prompt asks for it), not the action alone: their system turn is the environment's JSON prompt.
+JSON_REPLY_BACKENDS = ("vlm",)
 
 # Policy keys that moved into ``policy.hf`` (configs written before still load).
 HF_KEYS_MOVED = ("cache_entries", "cache_mb", "scoring", "score_batch")
@@ -92,8 +109,11 @@ class PolicyConfig(Section):
     proposal_temperature: float = Field(1.0, gt=0, description=(
         "Sampling temperature of the text proposals after the first (greedy) one."))
     system_prompt: str | None = Field(None, description=(
-        "The system turn of every prompt; None: the environment's own (ALFWorld: the paper's "
-        "Text-Only Prompt, verbatim; WebShop: envs/webshop's, in the same style)."))
+        "The system turn of every prompt; None: the environment's own for its mode and the "
+        "backend's reply (ALFWorld: the paper's Text-Only Prompt, verbatim, or for backend "
+        "'vlm', which replies with the JSON {what_you_see, action}, its Multi-Modal Prompt; "
+        "WebShop and BabyAI: their own, in the same style). A run's config.yaml holds the one "
+        "it resolved to; --set env.name / env.mode / policy.backend re-derive it."))
     action_score: Literal["mean", "sum"] = Field("sum", description=(
         "pi(a|s) is the softmax over candidates of this score of each action's tokens: 'sum' "
         "(the model's conditional log-probability of the action: the paper's pi(a|s), and what "
@@ -189,7 +209,9 @@ class TrainConfig(Section):
     The paper gives: LoRA rank 16, sequence length 2048, per-device batch 1 x 8 gradient
     accumulation steps, learning rate 5e-5 with a cosine schedule, 2 epochs, sigmoid preference
     loss with beta 0.5. Everything else is ours (said so). ``presets.TRAIN_PRESETS["cpu"]``
-    scales this down so a 135M model visibly learns on a laptop CPU in minutes.
+    scales this down so a 135M model visibly learns on a laptop CPU in minutes;
+    ``TRAIN_PRESETS["paper_visual"]`` is the paper's multi-modal setting (vision tower trained
+    in SFT at 1e-4, batch 4; DPO on the backbone only at 5e-6).
     """
 
     lora_rank: int = Field(16, ge=1, description="LoRA rank on every linear layer (paper: 16).")
@@ -241,6 +263,14 @@ class TrainConfig(Section):
         "autocast on a GPU that supports it."))
     threads: int | None = Field(None, ge=1, description=(
         "CPU threads for training (None: torch's default)."))
+    vision_sft: bool = Field(True, description=(
+        "A vision-language base model (policy.backend 'vlm'): SFT puts LoRA on the vision "
+        "tower's linear layers too, so the tower learns (paper, multi-modal: 'unfreezing the "
+        "vision tower during fine-tuning'); false: the language backbone only."))
+    vision_dpo: bool = Field(False, description=(
+        "A vision-language base model: DPO trains the vision tower's LoRA too (paper, "
+        "multi-modal DPO: false, 'only the backbone is fine-tuned'); the tower's LoRA from SFT "
+        "is kept, frozen."))
 
 
 class LoopConfig(Section):
@@ -307,9 +337,26 @@ class RunConfig(Section):
         """``policy.system_prompt`` left None takes the environment's own, written into the
         resolved config, so a run's config.yaml says which prompt its policy saw."""
         if self.policy.system_prompt is None:
-            from mctsep.envs import registry
-
-            prompt = registry.get(self.env.name).system_prompt
+            prompt = self.derived_system_prompt()
             if prompt is not None:
                 self.policy.system_prompt = prompt
         return self
+
+    def derived_system_prompt(self) -> str | None:
+        """The system turn the environment gives this config's policy: for its mode, and in
+        the answer format of its backend (None: the paper's prompt of that format)."""
+        from mctsep.envs import registry
+
+        json_reply = self.policy.backend in JSON_REPLY_BACKENDS
+        return registry.get(self.env.name).prompt(self.env.mode, json_reply)
+
+    def dump_for_overrides(self) -> dict[str, Any]:
+        """The config as data to apply overrides to, with a system prompt that was derived
+        (``derived_system_prompt``) left None again: an override of env.name, env.mode or
+        policy.backend then re-derives it, rather than keeping the text prompt of an
+        environment or backend the config no longer has (``config.loading.apply_overrides``)."""
+        data = self.model_dump(mode="python")
+        if self.policy.system_prompt is not None and \
+                self.policy.system_prompt == self.derived_system_prompt():
+            data["policy"]["system_prompt"] = None
+        return data

@@ -2,19 +2,22 @@
 
     <run>/config.yaml                 the resolved RunConfig
     <run>/eval_base/                  evaluation of the untrained model (episodes/, eval.json)
-    <run>/iter_0/expert_sft.jsonl     D_expert as SFT rows
+    <run>/iter_0/expert_sft.jsonl     D_expert as SFT rows (a visual environment's frames in
+                                      iter_0/frames/<sha>.png, named relative to the file)
     <run>/iter_0/adapter/             LoRA after imitation learning (phase 1)
     <run>/iter_0/sft_log.json         TRL log_history of that SFT
     <run>/iter_0/eval/                evaluation after phase 1
-    <run>/iter_<i>/search/            `mctsep search` output: trees/, trajectories.jsonl,
-                                      sft.jsonl (B), dpo.jsonl (P), summary.json
+    <run>/iter_<i>/search/            `mctsep search` output: trees/, frames/ (visual
+                                      environments), trajectories.jsonl, sft.jsonl (B),
+                                      dpo.jsonl (P), summary.json
     <run>/iter_<i>/dpo_train.jsonl    P rows used for DPO; dpo_heldout.jsonl the held-out ones
     <run>/iter_<i>/adapter_sft/       LoRA after SFT on B;  sft_log.json
     <run>/iter_<i>/adapter/           LoRA after DPO on P;  dpo_log.json
     <run>/iter_<i>/preference.json    held-out preference accuracy / margin before and after DPO
     <run>/iter_<i>/eval_sft/          evaluation after SFT on B, before DPO (loop.eval_sft_on_b)
     <run>/iter_<i>/eval/              evaluation of the iteration's final policy
-    <run>/report.html, plots/         drawn from the files above by `mctsep report`
+    <run>/timings.json                wall seconds per stage, summed over resumed attempts
+    <run>/report.html, plots/, trees/ drawn from the files above by `mctsep report`
 
 A stage is done when its last file exists (adapters and JSON files are written atomically), so
 a killed run resumes at the first missing one. A training stage trains into
@@ -36,6 +39,11 @@ class RunLayout:
     @property
     def config(self) -> Path:
         return self.root / "config.yaml"
+
+    @property
+    def timings(self) -> Path:
+        """Wall seconds per stage, summed over the attempts that ran it (``pipeline.stage``)."""
+        return self.root / "timings.json"
 
     @property
     def eval_base(self) -> Path:

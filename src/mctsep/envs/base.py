@@ -33,6 +33,7 @@ __all__ = [
     "Step",
     "Task",
     "TaskSource",
+    "TextView",
 ]
 
 
@@ -68,6 +69,20 @@ class FreeText(Protocol):
 
     def free_text(self) -> str | None:
         """The free-text action form the current page accepts (``"search[{}]"``), or None."""
+        ...
+
+
+@runtime_checkable
+class TextView(Protocol):
+    """An environment that can put its current observation in words even where it shows a
+    frame (BabyAI: BabyAI-Text's description of the view, in either mode).
+
+    Expert trajectories on a visual environment take it as what the expert "saw" at each step
+    (``train.expert``): the note a vision-language policy learns to write with its action.
+    """
+
+    def description(self) -> list[str]:
+        """The current observation as lines of text, as the environment's text mode shows it."""
         ...
 
 

@@ -8,6 +8,7 @@ only when chosen, so a CPU machine never imports a GPU backend's libraries.
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 
 from mctsep.config import PolicyConfig
 from mctsep.core.errors import ConfigError
@@ -39,6 +40,13 @@ def policy_identity(cfg: PolicyConfig) -> dict[str, str | None]:
     cls = backend_class(cfg.backend)
     identity = getattr(cls, "identity", None)
     return identity(cfg) if identity is not None else {}
+
+
+def model_path(cfg: PolicyConfig) -> Path:
+    """The local folder of ``cfg``'s base model, as its backend finds it (the hf backend's
+    default SmolLM2 where ``policy.model`` is None; the vlm backend needs one): what training
+    fine-tunes."""
+    return backend_class(cfg.backend).model_path(cfg)
 
 
 def prompt_renderer(cfg: PolicyConfig) -> PromptRenderer:

@@ -31,15 +31,14 @@ The frame goes after the observation's text in a user turn, so the text stays in
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numpy as np
-
+from mctsep.config import PolicyConfig
+from mctsep.core.frames import frame_sha
 from mctsep.core.state import State
 from mctsep.policy.base import PolicyError
 from mctsep.policy.prompts import (
@@ -161,14 +160,33 @@ def messages(
     return turns
 
 
+def renderer_options(config: PolicyConfig) -> dict[str, Any]:
+    """The prompt settings of ``config`` (``MultimodalRenderer``'s keywords): the policy and the
+    training rows read them here, so a row's prompt is one the policy sees. ``system_prompt``
+    None is the paper's Multi-Modal Prompt."""
+    if config.history_tokens is not None:
+        raise PolicyError("policy.history_tokens is not supported by the vlm backend: use "
+                          "policy.history_window")
+    return {"representation": config.state_representation,
+            "history_window": config.history_window,
+            "list_candidates": config.list_candidates,
+            "system_prompt": config.system_prompt or MULTIMODAL_SYSTEM_PROMPT}
+
+
+def config_messages(
+    config: PolicyConfig, state: State, candidates: Sequence[str] | None = None
+) -> list[Message]:
+    """The conversation ``config``'s policy is shown in ``state`` (with ``candidates``), as
+    :meth:`MultimodalRenderer.messages` gives it, without a processor (training rows)."""
+    options = renderer_options(config)
+    listed = candidates if options.pop("list_candidates") else None
+    return messages(state, listed, **options)
+
+
 def frame_digest(frame: Any) -> str:
-    """A digest of a frame's pixels (a PIL image or an H x W x C array): the cache keys of two
-    prompts that show different frames differ where the frames are."""
-    pixels = np.ascontiguousarray(np.asarray(frame))
-    digest = hashlib.blake2b(digest_size=16)
-    digest.update(f"{pixels.shape}{pixels.dtype}".encode())
-    digest.update(pixels.tobytes())
-    return digest.hexdigest()
+    """A digest of a frame's pixels (``core.frames.frame_sha``, the name its PNG file has): the
+    cache keys of two prompts that show different frames differ where the frames are."""
+    return frame_sha(frame)
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,6 +8,7 @@ output is written atomically, so a browser refreshing during a rebuild never see
 from __future__ import annotations
 
 import json
+import os
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from mctsep.report.html import esc, markdown_to_html, note, page, parse_markdown
 from mctsep.report.html import yes_no as yn
 from mctsep.report.plots import Plot, draw_all
 from mctsep.report.tree_page import render_tree_page, tree_facts
+from mctsep.search.tree import frames_folder
 
 SECTIONS = (("status", "Run status"), ("evaluation", "Evaluation"), ("data", "B and P"),
             ("training", "Training"), ("cost", "Search cost"), ("trees", "Search trees"),
@@ -59,6 +61,15 @@ def tree_page_name(iteration: Iteration, tree_path: Path) -> str:
     return f"{iteration.name}__{tree_path.stem}.html"
 
 
+def frames_href(tree_path: Path, data: dict[str, Any], pages: Path) -> str | None:
+    """The URL, from a page in ``pages``, of the frames folder a tree file names (None: the
+    tree has no frames), so the page shows the run's own PNG files."""
+    folder = frames_folder(tree_path, data)
+    if folder is None:
+        return None
+    return Path(os.path.relpath(folder.absolute(), pages.absolute())).as_posix()
+
+
 def write_tree_pages(run: Run) -> list[dict[str, Any]]:
     """One page per saved tree under ``<run>/trees/``; the rows of the report's tree index."""
     rows = []
@@ -70,7 +81,8 @@ def write_tree_pages(run: Run) -> list[dict[str, Any]]:
                 if not isinstance(data, dict):
                     raise ValueError(f"a JSON {type(data).__name__}, not a tree")
                 facts = tree_facts(data)
-                page_html = render_tree_page(data, f"{it.name} / {path.stem}")
+                page_html = render_tree_page(data, f"{it.name} / {path.stem}",
+                                             frames=frames_href(path, data, run.root / "trees"))
             except (OSError, ValueError, TypeError, AttributeError, KeyError) as exc:
                 run.problems.append(f"could not read {path.relative_to(run.root)}: {exc}")
                 continue

@@ -80,6 +80,10 @@ details.node.flash > summary { outline:2px solid var(--accent); }
 .tag.move { color:#8a6400; border-color:var(--move-line); }
 .tag.muted { color:var(--muted); border-color:var(--line); }
 .body { margin:2px 0 4px 16px; font-size:13px; }
+img.frame { float:right; margin:0 0 4px 8px; border:1px solid var(--line); border-radius:4px;
+  image-rendering:pixelated; }
+ol.moves img.frame, p.sub img.frame { float:none; vertical-align:middle; margin:2px 8px 2px 0; }
+.seen { font-size:13px; color:#344054; margin:2px 0; }
 .body .obs { white-space:pre-wrap; color:#344054; background:var(--card); border-radius:4px;
   padding:3px 7px; margin:2px 0; max-width:980px; }
 .body details > summary { cursor:pointer; color:var(--accent); font-size:12.5px; }

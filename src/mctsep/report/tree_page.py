@@ -9,16 +9,26 @@ the move roots, where they explain the choice that was made.
 Highlighting: the move roots (``tree["moves"]``, the path the episode actually took) are yellow,
 won nodes green, terminal failures red; nodes with a win somewhere below them carry a small
 marker so a collapsed branch that holds a success is visible.
+
+A visual environment's tree names each node's frame (``"frame"``: its sha; the PNG files lie
+in the folder the tree records, ``search.tree``): given where that folder is from the page
+(``frames``), every visited node shows its frame as a thumbnail beside its observation, and
+the played episode one per move. Images load lazily, so a big tree costs what is opened. A
+describing policy's note on a node (``"note"``, the what_you_see written with its action about
+the state before) is printed with it.
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from mctsep.report.html import esc, page
 
 OPEN_DEPTH = 2  # nodes shallower than this start open
 OBS_CHARS = 1500  # longer observations are cut (ALFWorld's first observation is the longest)
+THUMB = 112  # pixels of a frame's thumbnail (a BabyAI view is 224 x 224)
+_SHA = re.compile(r"^[0-9a-f]{8,64}$")  # a frame name: anything else in a tree file is ignored
 
 
 def _int(value: Any, default: int | None = 0) -> int | None:
@@ -76,11 +86,14 @@ def tree_facts(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def render_tree_page(
-    data: dict[str, Any], title: str, back: str = "../report.html", all_candidates: bool = False
+    data: dict[str, Any], title: str, back: str = "../report.html", all_candidates: bool = False,
+    frames: str | None = None,
 ) -> str:
     """The page for one tree. ``back`` links to the report; ``all_candidates`` prints the
-    admissible actions of every node, not just of the move roots (heavier pages)."""
+    admissible actions of every node, not just of the move roots (heavier pages); ``frames``
+    is the URL of the tree's frames folder from the page (None: no thumbnails)."""
     nodes = _nodes(data)
+    thumb = _thumbnails(frames)
     moves = _moves(data, nodes)
     task = data.get("task") if isinstance(data.get("task"), dict) else {}
     facts = tree_facts(data)
@@ -104,7 +117,7 @@ def render_tree_page(
                               if facts[k] is not None) or "-"),
         "</dl>",
         "<h2>Played episode</h2>",
-        _episode(nodes, moves),
+        _episode(nodes, moves, thumb),
         "<h2>Tree</h2>",
         "<div class=\"toolbar\">"
         "<button data-do=\"path\">open played path</button>"
@@ -121,10 +134,31 @@ def render_tree_page(
         "score (when asked).</p>",
     ]
     if nodes:
-        parts.append(_subtree(nodes, 0, set(moves), won_below, all_candidates))
+        parts.append(_subtree(nodes, 0, set(moves), won_below, all_candidates, thumb))
     else:
         parts.append("<p class=\"note\">This tree has no nodes.</p>")
     return page(f"tree {title}", "\n".join(parts))
+
+
+def _thumbnails(frames: str | None) -> Any:
+    """``node -> <img> html`` for the nodes that name a frame ("" for the others)."""
+
+    def thumb(node: dict[str, Any]) -> str:
+        sha = node.get("frame")
+        if frames is None or not isinstance(sha, str) or not _SHA.match(sha):
+            return ""
+        src = f"{frames.rstrip('/')}/{sha}.png"
+        return (f"<img class=\"frame\" src=\"{esc(src)}\" width=\"{THUMB}\" "
+                f"height=\"{THUMB}\" loading=\"lazy\" alt=\"frame {esc(sha[:8])}\">")
+
+    return thumb
+
+
+def _note(node: dict[str, Any]) -> str:
+    note = node.get("note")
+    if not isinstance(note, str):
+        return ""
+    return f"<div class=\"seen\"><span class=\"m\">what_you_see</span> {esc(_cut(note, 600))}</div>"
 
 
 def _kv(key: str, value: object, raw: bool = False) -> str:
@@ -150,7 +184,7 @@ def _wins_below(nodes: list[dict[str, Any]]) -> set[int]:
     return out
 
 
-def _episode(nodes: list[dict[str, Any]], moves: list[int]) -> str:
+def _episode(nodes: list[dict[str, Any]], moves: list[int], thumb: Any) -> str:
     if len(moves) <= 1:
         first = nodes[0].get("observation") if nodes else None
         return ("<p class=\"note\">No move was played.</p>"
@@ -158,15 +192,16 @@ def _episode(nodes: list[dict[str, Any]], moves: list[int]) -> str:
                    if first else ""))
     items = []
     root_obs = nodes[moves[0]].get("observation") or ""
-    items.append(f"<p class=\"sub\"><a href=\"#n{moves[0]}\">start</a>: {esc(_cut(root_obs, 300))}"
-                 "</p><ol class=\"moves\">")
+    items.append(f"<p class=\"sub\">{thumb(nodes[moves[0]])}<a href=\"#n{moves[0]}\">start</a>: "
+                 f"{esc(_cut(root_obs, 300))}</p><ol class=\"moves\">")
     for m in moves[1:]:
         n = nodes[m]
         flag = (" <span class=\"tag won\">won</span>" if n.get("won")
                 else " <span class=\"tag lost\">lost</span>" if n.get("terminal") else "")
         items.append(
-            f"<li><a href=\"#n{m}\"><span class=\"act\">{esc(n.get('action'))}</span></a>"
-            f"<span class=\"m\">N {esc(n['visits'])} &middot; Q {_f(n.get('q'))}</span>{flag}"
+            f"<li>{thumb(n)}<a href=\"#n{m}\"><span class=\"act\">{esc(n.get('action'))}</span>"
+            f"</a><span class=\"m\">N {esc(n['visits'])} &middot; Q {_f(n.get('q'))}</span>{flag}"
+            f"{_note(n)}"
             f"<br><span class=\"obs\">{esc(_cut(n.get('observation') or '', 300))}</span></li>"
         )
     items.append("</ol>")
@@ -175,7 +210,7 @@ def _episode(nodes: list[dict[str, Any]], moves: list[int]) -> str:
 
 def _subtree(
     nodes: list[dict[str, Any]], index: int, moves: set[int], won_below: set[int],
-    all_candidates: bool,
+    all_candidates: bool, thumb: Any,
 ) -> str:
     """Nested <details> for ``index`` and everything below it (iterative: no recursion limit)."""
     out: list[str] = []
@@ -186,7 +221,7 @@ def _subtree(
             out.append("</div></details>")
             continue
         node = nodes[i]
-        out.append(_open_node(i, node, i in moves, i in won_below, all_candidates))
+        out.append(_open_node(i, node, i in moves, i in won_below, all_candidates, thumb))
         stack.append((i, True))
         children = [c for c in node.get("children", []) if 0 <= c < len(nodes)]
         stack.extend((c, False) for c in reversed(children))
@@ -194,7 +229,8 @@ def _subtree(
 
 
 def _open_node(
-    i: int, node: dict[str, Any], on_path: bool, win_below: bool, all_candidates: bool
+    i: int, node: dict[str, Any], on_path: bool, win_below: bool, all_candidates: bool,
+    thumb: Any,
 ) -> str:
     depth = node["depth"]
     visited = node.get("observation") is not None
@@ -221,9 +257,9 @@ def _open_node(
     summary = (f"<summary><span class=\"idx\">#{i}</span><span class=\"act\">{esc(label)}</span>"
                + "".join(f"<span class=\"m\">{esc(m)}</span>" for m in metrics)
                + "".join(tags) + "</summary>")
-    body = ["<div class=\"body\">"]
+    body = ["<div class=\"body\">", _note(node)]
     if visited:
-        body.append(f"<div class=\"obs\">{esc(_cut(node['observation']))}</div>")
+        body.append(f"{thumb(node)}<div class=\"obs\">{esc(_cut(node['observation']))}</div>")
     if rollouts:
         body.append(_rollouts(rollouts))
     candidates = node.get("candidates") or []

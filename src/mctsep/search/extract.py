@@ -57,6 +57,9 @@ class Preference:
     n_chosen: int
     n_rejected: int
     node: int
+    # what a describing policy wrote about ``state`` with either action (both children's
+    # ``Node.note``: one note per state), for the replies {"what_you_see": note, "action": a}
+    note: str | None = None
     horizon: int | None = None  # the common horizon compared (pair_rule "comparable")
     outcome_chosen: float | None = None  # mean r_o under it
     outcome_rejected: float | None = None
@@ -87,9 +90,10 @@ def success_trajectories(tree: Tree) -> list[Trajectory]:
                 continue
             state, offered = _tree_steps(tree, index)
             notes = rollout.notes or [None] * len(rollout.actions)
-            for action, observation, note in zip(rollout.actions, rollout.observations, notes,
-                                                 strict=True):
-                state = state.child(action, observation, note=note)
+            frames = rollout.frames or [None] * len(rollout.actions)
+            for action, observation, note, frame in zip(
+                    rollout.actions, rollout.observations, notes, frames, strict=True):
+                state = state.child(action, observation, tree.frame(frame), note)
             offered = offered + [tuple(c) for c in rollout.candidates]
             keep(state, offered, "rollout")
     return out
@@ -160,6 +164,7 @@ def preference_pairs(
                         n_chosen=win.visits,
                         n_rejected=lose.visits,
                         node=index,
+                        note=win.note,
                         **extra,
                     )
                 )

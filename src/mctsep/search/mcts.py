@@ -10,7 +10,8 @@ tree, from the episode's first state, is what B and P are mined from (``search.e
 Only the ``Env`` and ``Policy`` protocols are used. Every node keeps an environment snapshot, so
 moving around the tree is a restore, never a new engine or a replay.
 
-A visual environment's frames go into the tree with the observations (``Tree.frames``), and a
+A visual environment's frames go into the tree with the observations (``Node.frame``,
+``Rollout.frames``: names of the pixels the tree holds, ``Tree.images``), and a
 policy that describes what it sees (``policy.base.Describer``, a vision-language model) is asked
 for its note on a state once, when an action is first taken from it: the note goes with the
 action (``Node.note``, the rollout's notes), so every later state shows it in place of the
@@ -334,8 +335,7 @@ class MCTS:
         step = self.env.step(node.action)
         self.env_steps += 1
         node.observation = step.observation
-        if step.image is not None:
-            tree.frames[index] = step.image
+        node.frame = tree.keep_frame(step.image)
         node.terminal = step.done
         node.won = step.won
         node.progress = step.progress
@@ -368,6 +368,7 @@ class MCTS:
         observations: list[str] = []
         offered: list[list[str]] = []
         notes: list[str | None] = []
+        frames: list[str | None] = []
         reward, won, done = node.progress, False, False
         for _ in range(budget):
             action = yield from self._ask_act(state, candidates)
@@ -378,6 +379,7 @@ class MCTS:
             self.env_steps += 1
             actions.append(action)
             observations.append(step.observation)
+            frames.append(tree.keep_frame(step.image))
             reward, won, done = step.progress, step.won, step.done
             if done:
                 break
@@ -385,8 +387,9 @@ class MCTS:
             candidates = yield from self._candidates(state)
         self._at = None if actions else index
         written = notes if self._describes else None
+        seen = frames if any(f is not None for f in frames) else None
         node.rollouts.append(Rollout(actions, observations, offered, reward, won, done, budget,
-                                     written))
+                                     written, seen))
         return self.cfg.gamma ** len(actions) * reward, reward
 
     def _candidates(self, state: State) -> Generator[Ask, Any, list[str]]:

@@ -19,6 +19,12 @@ How each ``TrainConfig.reference`` mode is built with TRL 1.16 (read its dpo_tra
   base model, which is what every loader in mctsep expects.
 
 Without an incoming adapter all three are the same: a fresh adapter against the base model.
+
+Vision rows (``{"prompt", "chosen", "rejected", "images"}``) on a vision-language base model
+train with its processor (TRL's vision preference collator: ``train.vision``); as in the
+paper's multi-modal DPO only the language backbone learns (``train.vision_dpo`` false): a fresh
+LoRA goes on the decoder only, and an incoming adapter's vision-tower LoRA is frozen after TRL
+set the trainer up. TRL computes no reference log-probs up front for vision rows.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import torch
 
 from mctsep.config import TrainConfig
 from mctsep.core.errors import TrainError
-from mctsep.train import lora, output, trainer_setup
+from mctsep.train import lora, output, trainer_setup, vision
 from mctsep.train.output import TrainResult
 from mctsep.train.rows import Message, chat_ids, check_messages, fit_prompt_rows, require_rows
 
@@ -57,7 +63,11 @@ def clean_dpo_rows(rows: Sequence[Any]) -> list[dict[str, Any]]:
         }
         if item["chosen"] == item["rejected"]:
             raise TrainError(f"DPO row {i} has the same chosen and rejected reply")
+        if vision.is_vision_row(row):
+            item["images"] = vision.check_images(row, f"DPO row {i}")
         clean.append(item)
+    if len({vision.is_vision_row(r) for r in clean}) > 1:
+        raise TrainError("DPO rows mix vision rows (with 'images') and text rows: use one")
     return clean
 
 
@@ -90,15 +100,28 @@ class Reference:
 
     name = "base"
 
-    def __init__(self, config: TrainConfig, base: Path, dtype: torch.dtype, adapter: Path | None):
+    def __init__(self, config: TrainConfig, base: Path, dtype: torch.dtype, adapter: Path | None,
+                 language_only: bool = False):
         self.config, self.base, self.dtype, self.adapter = config, base, dtype, adapter
+        # a vision-language model's DPO trains its language backbone only (train.vision_dpo)
+        self.language_only = language_only
+
+    def fresh_lora(self, model: Any) -> Any:
+        """The LoRA config of an adapter trained from scratch on ``model``."""
+        return lora.lora_config(self.config,
+                                vision.language_only(model) if self.language_only else None)
 
     def start(self, model: Any) -> tuple[Any, Any]:
         """(the model DPOTrainer trains, the peft_config it adds, or None)."""
-        return model, lora.lora_config(self.config)
+        return model, self.fresh_lora(model)
 
     def after_init(self, trainer: Any) -> None:
         """Adjust what DPOTrainer set up before training starts."""
+
+    def freeze(self, trainer: Any) -> None:
+        """Last before training: keep the vision tower's LoRA as it came, where asked."""
+        if self.language_only:
+            vision.freeze_vision(trainer.model)
 
     def save(self, trainer: Any, stage: Path) -> None:
         """Write the trained adapter, on the base model, into ``stage``."""
@@ -142,7 +165,8 @@ class MergedStartReference(Reference):
         from peft import PeftModel
 
         merged = PeftModel.from_pretrained(model, self.adapter, local_files_only=True)
-        return merged.merge_and_unload(), lora.lora_config(self.config)
+        merged = merged.merge_and_unload()
+        return merged, self.fresh_lora(merged)
 
     def save(self, trainer: Any, stage: Path) -> None:
         assert self.adapter is not None
@@ -163,8 +187,12 @@ REFERENCES: dict[str, type[Reference]] = {
 }
 
 
-def check_reference(config: TrainConfig, adapter: Path | None) -> None:
+def check_reference(config: TrainConfig, adapter: Path | None, visual: bool = False) -> None:
     """Refuse, before any model loads, a reference mode TRL cannot build."""
+    if visual and config.precompute_reference:
+        raise TrainError("precompute_reference: true is not supported for vision rows (TRL "
+                         "processes their images batch by batch): set "
+                         "train.precompute_reference: false")
     if adapter is not None and config.precompute_reference and config.reference == "base":
         raise TrainError(
             "precompute_reference: true needs reference 'start' or 'start_copy' when DPO starts "
@@ -174,13 +202,17 @@ def check_reference(config: TrainConfig, adapter: Path | None) -> None:
 
 
 def reference_for(
-    config: TrainConfig, base: Path, dtype: torch.dtype, adapter: Path | None
+    config: TrainConfig, base: Path, dtype: torch.dtype, adapter: Path | None,
+    visual: bool = False,
 ) -> Reference:
-    """The reference mode to train with; without an incoming adapter all modes are the same."""
-    check_reference(config, adapter)
+    """The reference mode to train with; without an incoming adapter all modes are the same.
+    ``visual``: vision rows on a vision-language model (its backbone only, unless
+    ``train.vision_dpo``)."""
+    check_reference(config, adapter, visual)
+    language_only = visual and not config.vision_dpo
     if adapter is None:
-        return Reference(config, base, dtype, None)
-    return REFERENCES[config.reference](config, base, dtype, adapter)
+        return Reference(config, base, dtype, None, language_only)
+    return REFERENCES[config.reference](config, base, dtype, adapter, language_only)
 
 
 def train_dpo(
@@ -200,21 +232,30 @@ def train_dpo(
     from trl import DPOConfig, DPOTrainer
 
     config = config or TrainConfig()
-    check_reference(config, adapter)
     clean = clean_dpo_rows(rows)
+    visual = vision.is_vision_row(clean[0])
+    check_reference(config, adapter, visual)
     base, device, dtype, tokenizer = lora.base_device_dtype_tokenizer(base_model, config)
+    vision.check_base_fits("vision" if visual else "prompt_completion", tokenizer, base)
 
-    def length(prompt: list[Message], row: dict[str, Any]) -> int:
-        return max(len(chat_ids(tokenizer, prompt + row[key])) for key in ("chosen", "rejected"))
+    if visual:
+        clean, stats = vision.fit_vision_rows(clean, tokenizer, config, "DPO",
+                                              ["chosen", "rejected"])
+    else:
 
-    clean, stats = fit_prompt_rows(clean, length, config, "DPO")
+        def length(prompt: list[Message], row: dict[str, Any]) -> int:
+            return max(len(chat_ids(tokenizer, prompt + row[key]))
+                       for key in ("chosen", "rejected"))
+
+        clean, stats = fit_prompt_rows(clean, length, config, "DPO")
 
     model = lora.load_base(base, dtype)
     if adapter is not None:
         adapter = Path(adapter)
         lora.check_adapter_dir(adapter, model, base)
-    reference = reference_for(config, base, dtype, adapter)
+    reference = reference_for(config, base, dtype, adapter, visual)
     model, peft_config = reference.start(model)
+    dataset = vision.vision_dataset(clean) if visual else Dataset.from_list(clean)
 
     out = Path(out)
     with output.staged_dir(out) as stage, trainer_setup.quiet_threads(config.threads):
@@ -237,7 +278,7 @@ def train_dpo(
                 model=model,
                 ref_model=None,
                 args=args,
-                train_dataset=Dataset.from_list(clean),
+                train_dataset=dataset,
                 processing_class=tokenizer,
                 peft_config=peft_config,
                 callbacks=trainer_setup.callbacks_list(callbacks),
@@ -245,6 +286,7 @@ def train_dpo(
         )
         del model  # the trainer holds it; MergedStartReference.save frees it before reloading
         reference.after_init(trainer)
+        reference.freeze(trainer)
         trainer.train()
         shutil.rmtree(work, ignore_errors=True)
         info = {

@@ -1,5 +1,15 @@
 """D_expert: expert walkthroughs replayed on the engine, so each step has its real observation
-and the admissible actions the policy will be offered (paper, "Imitation Learning")."""
+and the admissible actions the policy will be offered (paper, "Imitation Learning").
+
+On a visual environment the states carry the frames the engine showed, and each action a note:
+what the expert "saw" in the state it acted in. The expert (BabyAI's bot) writes no text, so the
+note is the environment's own description of that observation (``envs.base.TextView``; BabyAI:
+BabyAI-Text's lines, what the text mode shows). A vision-language policy's reply is
+``{"what_you_see": note, "action": a}``, and its later prompts show the notes in place of the
+frames (the selective representation): SFT on these rows teaches it to write what_you_see as a
+faithful account of the frame, the text the search then keeps in its prompts, before any
+search has run.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +17,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from mctsep.core.state import State
-from mctsep.envs.base import Env, Task
+from mctsep.envs.base import Env, Task, TextView
 from mctsep.search.extract import Trajectory
+from mctsep.search.frames import first_frame
+
+# How a description's lines become one note: sentences, no final period (a note that ends with
+# a letter tokenises the same alone and inside its reply: policy.multimodal)
+NOTE_JOIN = ". "
 
 
 @dataclass
@@ -55,7 +70,9 @@ def replayed_trajectory(
     """``actions`` played from the task's start, with the observations and offered actions the
     engine gives (trajectories.jsonl keeps actions only); None when they do not win."""
     excluded = set(exclude)
-    state = State(task.goal, env.reset(task))
+    observation = env.reset(task)
+    frame = first_frame(env)
+    state = State(task.goal, observation, frames=() if frame is None else (frame,))
     offered: list[tuple[str, ...]] = []
     won = False
     for action in actions:
@@ -63,9 +80,18 @@ def replayed_trajectory(
         # a free-text action (WebShop's search for a product's title) was offered by the page's
         # search bar, if not by the list
         offered.append(listed if action in listed else (*listed, action))
+        note = seen_note(env) if state.frames else None
         step = env.step(action)
-        state = state.child(action, step.observation)
+        state = state.child(action, step.observation, step.image, note)
         won = step.won
         if step.done:
             break
     return Trajectory(task, state, tuple(offered), source) if won else None
+
+
+def seen_note(env: Env) -> str | None:
+    """What the expert saw in the current state, as the environment words it (module
+    docstring); None where it cannot."""
+    if not isinstance(env, TextView):
+        return None
+    return NOTE_JOIN.join(line.strip().rstrip(".") for line in env.description())

@@ -1,4 +1,9 @@
-"""The base model, its tokenizer and the LoRA adapter a stage trains, with errors that say why."""
+"""The base model, its tokenizer and the LoRA adapter a stage trains, with errors that say why.
+
+A vision-language base model (``train.vision.is_vision_model``: Qwen2-VL, ...) loads as an
+image-text-to-text model with its processor in place of the tokenizer; TRL takes either as the
+processing class and picks its collators by it.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ from typing import Any
 import torch
 from transformers import (
     AutoModelForCausalLM,
+    AutoModelForImageTextToText,
     AutoTokenizer,
     PreTrainedModel,
     PreTrainedTokenizerBase,
@@ -20,6 +26,7 @@ from transformers import (
 import mctsep.policy.backends.hf.loading as loading
 from mctsep.config import TrainConfig
 from mctsep.core.errors import PolicyError, TrainError
+from mctsep.train import vision
 
 
 def resolve_base(base_model: str | Path | None) -> Path:
@@ -39,11 +46,14 @@ def device_and_dtype(config: TrainConfig) -> tuple[torch.device, torch.dtype]:
 
 def base_device_dtype_tokenizer(
     base_model: str | Path | None, config: TrainConfig
-) -> tuple[Path, torch.device, torch.dtype, PreTrainedTokenizerBase]:
-    """What both trainers resolve first, each step's error naming the setting to fix."""
+) -> tuple[Path, torch.device, torch.dtype, Any]:
+    """What both trainers resolve first, each step's error naming the setting to fix; the
+    last is the tokenizer, or a vision-language model's processor."""
     base = resolve_base(base_model)
     device, dtype = device_and_dtype(config)
-    return base, device, dtype, load_tokenizer(base)
+    processing = vision.load_processor(base) if vision.is_vision_model(base) else \
+        load_tokenizer(base)
+    return base, device, dtype, processing
 
 
 def load_tokenizer(path: Path) -> PreTrainedTokenizerBase:
@@ -60,12 +70,14 @@ def load_tokenizer(path: Path) -> PreTrainedTokenizerBase:
 
 
 def load_base(path: Path, dtype: torch.dtype) -> PreTrainedModel:
+    """The base model to train: a causal LM, or an image-text-to-text model."""
+    visual = vision.is_vision_model(path)
+    network = AutoModelForImageTextToText if visual else AutoModelForCausalLM
+    what = "a vision-language model" if visual else "a causal language model"
     try:
-        return AutoModelForCausalLM.from_pretrained(path, dtype=dtype, local_files_only=True)
+        return network.from_pretrained(path, dtype=dtype, local_files_only=True)
     except loading.MODEL_FOLDER_ERRORS as exc:
-        raise TrainError(
-            f"cannot load {path} as a causal language model: {loading._first_line(exc)}"
-        ) from exc
+        raise TrainError(f"cannot load {path} as {what}: {loading._first_line(exc)}") from exc
 
 
 def check_adapter_dir(adapter: Path, model: PreTrainedModel, base: Path) -> None:
@@ -75,7 +87,9 @@ def check_adapter_dir(adapter: Path, model: PreTrainedModel, base: Path) -> None
         raise TrainError(str(exc)) from exc
 
 
-def lora_config(config: TrainConfig) -> Any:
+def lora_config(config: TrainConfig, exclude: str | None = None) -> Any:
+    """A rank-``lora_rank`` LoRA on every linear layer but those ``exclude`` matches (a
+    vision-language model's vision tower: ``vision.language_only``)."""
     from peft import LoraConfig
 
     return LoraConfig(
@@ -83,5 +97,6 @@ def lora_config(config: TrainConfig) -> Any:
         lora_alpha=config.lora_alpha,
         lora_dropout=config.lora_dropout,
         target_modules="all-linear",
+        exclude_modules=exclude,
         task_type="CAUSAL_LM",
     )

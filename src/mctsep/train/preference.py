@@ -8,6 +8,11 @@ length-normalises; ``normalized_accuracy`` is that ranking's accuracy.
 
 Each sequence gets its own forward with ``logits_to_keep`` covering the reply only: exact (no
 padding), and the vocabulary-sized logits are never built for the prompt.
+
+Vision rows (a vision-language policy's) are tokenised by TRL's own vision preference collator,
+the one DPO trains with, and the model (its processor in ``LoadedModel.tokenizer``) gets the
+row's images with them; chosen and rejected go in one padded forward, the model placing every
+token itself (Qwen2-VL's multimodal positions).
 """
 
 from __future__ import annotations
@@ -20,8 +25,9 @@ from typing import Any
 import torch
 
 from mctsep.core.errors import TrainError
-from mctsep.policy.backends.hf.loading import LoadedModel, load_model
+from mctsep.policy.backends.hf.loading import LoadedModel, load_model, resolve_model_path
 from mctsep.policy.base import PolicyError
+from mctsep.train import vision
 from mctsep.train.dpo import clean_dpo_rows
 from mctsep.train.rows import Message, chat_ids, common_prefix
 
@@ -65,17 +71,43 @@ def completion_logps(
     return out
 
 
+def vision_logps(loaded: LoadedModel, row: dict[str, Any]) -> list[tuple[float, int]]:
+    """(summed log-prob, token count) of a vision row's chosen and rejected replies, the
+    sequences built by TRL's ``DataCollatorForVisionPreference`` (module docstring)."""
+    from trl.trainer.dpo_trainer import DataCollatorForVisionPreference
+
+    example = vision.vision_dataset([{k: row[k] for k in ("prompt", "chosen", "rejected",
+                                                          vision.IMAGES)}])[0]
+    batch = DataCollatorForVisionPreference(processor=loaded.tokenizer)([example])
+    mask = batch.pop("completion_mask")[:, 1:].to(loaded.device)
+    inputs = {k: v.to(loaded.device) for k, v in batch.items()}
+    with torch.inference_mode():
+        logits = loaded.model(**inputs).logits[:, :-1].float()
+    logps = torch.log_softmax(logits, dim=-1).gather(2, inputs["input_ids"][:, 1:, None])[..., 0]
+    sums = (logps * mask).sum(dim=1)
+    return [(float(sums[i]), int(mask[i].sum())) for i in range(2)]
+
+
 def _gaps(loaded: LoadedModel, rows: list[dict[str, Any]]) -> list[tuple[float, float]]:
     """Each row's (summed, per-token) log-prob gap chosen - rejected, from one pair of forwards."""
     gaps = []
     for row in rows:
-        (c, nc), (r, nr) = completion_logps(loaded, row["prompt"], [row["chosen"], row["rejected"]])
+        if vision.is_vision_row(row):
+            (c, nc), (r, nr) = vision_logps(loaded, row)
+        else:
+            (c, nc), (r, nr) = completion_logps(loaded, row["prompt"],
+                                                [row["chosen"], row["rejected"]])
         gaps.append((c - r, c / nc - r / nr))
     return gaps
 
 
 def _load(model_path: str | Path | None, adapter: Path | None, device: str) -> LoadedModel:
+    """The model (a causal LM, or a vision-language model with its processor) for scoring."""
     try:
+        if model_path is not None and vision.is_vision_model(resolve_model_path(model_path)):
+            from mctsep.policy.backends.vlm.loading import load_vlm
+
+            return load_vlm(model_path, adapter, device=device, dtype="auto")
         return load_model(model_path, adapter, device=device, dtype="auto")
     except PolicyError as exc:
         raise TrainError(str(exc)) from exc

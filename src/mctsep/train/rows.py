@@ -19,7 +19,7 @@ from mctsep.core.errors import TrainError
 
 log = logging.getLogger(__name__)
 
-Message = dict[str, str]
+Message = dict[str, Any]  # {"role", "content"}: a string, or (vision rows) a list of parts
 _ROLES = {"system", "user", "assistant"}
 
 
@@ -42,6 +42,20 @@ class RowStats:
             tally[outcome] += 1
 
 
+def _is_part(part: Any) -> bool:
+    """A vision row's content part: text, or an image placeholder (with its path attached)."""
+    if not isinstance(part, dict):
+        return False
+    if part.get("type") == "text":
+        return isinstance(part.get("text"), str)
+    return part.get("type") == "image"
+
+
+def _content_ok(content: Any) -> bool:
+    return isinstance(content, str) or (
+        isinstance(content, list) and bool(content) and all(_is_part(p) for p in content))
+
+
 def check_messages(value: Any, where: str, *, assistant_only: bool = False) -> list[Message]:
     if not isinstance(value, list) or not value:
         raise TrainError(f"{where} must be a non-empty list of chat messages")
@@ -49,11 +63,11 @@ def check_messages(value: Any, where: str, *, assistant_only: bool = False) -> l
         if (
             not isinstance(msg, dict)
             or msg.get("role") not in _ROLES
-            or not isinstance(msg.get("content"), str)
+            or not _content_ok(msg.get("content"))
         ):
             raise TrainError(
-                f"{where}[{i}] must be {{'role': system|user|assistant, 'content': str}}, "
-                f"got {str(msg)[:80]}"
+                f"{where}[{i}] must be {{'role': system|user|assistant, 'content': str or "
+                f"[parts]}}, got {str(msg)[:80]}"
             )
         if assistant_only and msg["role"] != "assistant":
             raise TrainError(f"{where}[{i}] must be an assistant message, got role {msg['role']}")

@@ -12,6 +12,11 @@ Data": minimise -sum_t log pi(a_t | s_{t-1}). Two row formats (``train/datasets.
   tokenised here into ``input_ids`` + ``labels`` (-100 outside assistant turns), a format TRL
   takes as is.
 
+- vision rows (``{"prompt", "completion", "images"}``, a vision-language policy's:
+  ``train.datasets``) on a vision-language base model: TRL's vision collator with the model's
+  processor, loss on the reply ``{"what_you_see": ..., "action": ...}`` (``train.vision``;
+  ``train.vision_sft`` puts LoRA on the vision tower too, as the paper trains it).
+
 Extra row keys (task, actions, step, source, ...) are dropped before TRL sees the rows.
 """
 
@@ -24,7 +29,7 @@ from typing import Any
 
 from mctsep.config import TrainConfig
 from mctsep.core.errors import TrainError
-from mctsep.train import lora, output, trainer_setup
+from mctsep.train import lora, output, trainer_setup, vision
 from mctsep.train.output import TrainResult
 from mctsep.train.rows import (
     Message,
@@ -39,21 +44,25 @@ from mctsep.train.rows import (
 
 
 def _clean_rows(rows: Sequence[Any]) -> tuple[str, list[dict[str, Any]]]:
-    """("prompt_completion" | "messages", rows with only the keys TRL needs), or TrainError."""
+    """("prompt_completion" | "messages" | "vision", rows with only the keys TRL needs), or
+    TrainError."""
     require_rows(rows, "SFT")
     kinds = set()
     clean = []
     for i, row in enumerate(rows):
         if "prompt" in row and "completion" in row:
-            kinds.add("prompt_completion")
-            clean.append(
-                {
-                    "prompt": check_messages(row["prompt"], f"SFT row {i} 'prompt'"),
-                    "completion": check_messages(
-                        row["completion"], f"SFT row {i} 'completion'", assistant_only=True
-                    ),
-                }
-            )
+            item = {
+                "prompt": check_messages(row["prompt"], f"SFT row {i} 'prompt'"),
+                "completion": check_messages(
+                    row["completion"], f"SFT row {i} 'completion'", assistant_only=True
+                ),
+            }
+            if vision.is_vision_row(row):
+                kinds.add("vision")
+                item["images"] = vision.check_images(row, f"SFT row {i}")
+            else:
+                kinds.add("prompt_completion")
+            clean.append(item)
         elif "messages" in row:
             kinds.add("messages")
             messages = check_messages(row["messages"], f"SFT row {i} 'messages'")
@@ -66,7 +75,7 @@ def _clean_rows(rows: Sequence[Any]) -> tuple[str, list[dict[str, Any]]]:
                 f"'messages' (train/datasets.py writes both)"
             )
     if len(kinds) > 1:
-        raise TrainError("SFT rows mix the prompt/completion and messages formats: use one")
+        raise TrainError(f"SFT rows mix the {' and '.join(sorted(kinds))} formats: use one")
     return kinds.pop(), clean
 
 
@@ -143,7 +152,10 @@ def train_sft(
     config = config or TrainConfig()
     kind, clean = _clean_rows(rows)
     base, device, dtype, tokenizer = lora.base_device_dtype_tokenizer(base_model, config)
-    if kind == "prompt_completion":
+    vision.check_base_fits(kind, tokenizer, base)
+    if kind == "vision":
+        clean, stats = vision.fit_vision_rows(clean, tokenizer, config, "SFT", ["completion"])
+    elif kind == "prompt_completion":
 
         def length(prompt: list[Message], row: dict[str, Any]) -> int:
             return len(chat_ids(tokenizer, prompt + row["completion"]))
@@ -158,8 +170,12 @@ def train_sft(
         adapter = Path(adapter)
         lora.check_adapter_dir(adapter, model, base)
         model = PeftModel.from_pretrained(model, adapter, is_trainable=True, local_files_only=True)
+        if kind == "vision" and not config.vision_sft:
+            vision.freeze_vision(model)
     else:
-        peft_config = lora.lora_config(config)
+        train_tower = kind != "vision" or config.vision_sft
+        peft_config = lora.lora_config(config, None if train_tower else vision.language_only(model))
+    dataset = vision.vision_dataset(clean) if kind == "vision" else Dataset.from_list(clean)
 
     out = Path(out)
     with output.staged_dir(out) as stage, trainer_setup.quiet_threads(config.threads):
@@ -167,14 +183,14 @@ def train_sft(
         args = SFTConfig(
             **trainer_setup.trainer_args(config, work, device, dtype, config.learning_rate),
             # prompt-completion: TRL masks the prompt; messages: our labels are used as they are
-            completion_only_loss=True if kind == "prompt_completion" else None,
+            completion_only_loss=True if kind != "messages" else None,
             packing=False,
         )
         trainer = trainer_setup.quiet(
             SFTTrainer(
                 model=model,
                 args=args,
-                train_dataset=Dataset.from_list(clean),
+                train_dataset=dataset,
                 processing_class=tokenizer,
                 peft_config=peft_config,
                 callbacks=trainer_setup.callbacks_list(callbacks),

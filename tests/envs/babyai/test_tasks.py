@@ -44,7 +44,7 @@ def test_order_is_fixed_and_interleaves_the_levels() -> None:
     assert tasks[0].id == "babyai:BabyAI-GoToRedBallGrey-v0/2000000000"
     assert tasks[5].id == "babyai:BabyAI-GoToRedBallGrey-v0/2000000001"
     assert {t.env for t in tasks} == {"babyai"}
-    assert {t.env for t in BabyAITasks("babyai_visual").tasks("valid")} == {"babyai_visual"}
+    assert {t.env for t in BabyAITasks().tasks("valid")} == {"babyai"}  # in either mode
 
 
 def test_goal_is_the_mission_minigrid_generates() -> None:

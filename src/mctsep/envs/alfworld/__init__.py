@@ -101,10 +101,17 @@ def _generated_tasks(data_path: str | Path | None):
     return GeneratedTasks()
 
 
+# The paper's visual ALFWorld renders AI2-THOR scenes: the ai2thor package downloads its Unity
+# simulator build on first use and needs a display (or Vulkan) to run it, none of which the
+# offline machines this project runs on have; only the text engine (TextWorld) is here.
+NO_VISUAL_MODE = ("ALFWorld's visual mode needs AI2-THOR, which downloads its simulator at run "
+                  "time and cannot run here (offline, no display); use --env babyai --mode "
+                  "visual for a visual agent")
+
 _SHARED = dict(make=lambda max_steps: AlfworldEnv(max_steps=max_steps),
                task_types=PAPER_TASK_TYPES, slug=slug, resolve=resolve,
                published=PAPER_ROWS, published_split=PAPER_SPLIT, train_split="train",
-               start_progress=_start_progress)
+               start_progress=_start_progress, missing_modes={"visual": NO_VISUAL_MODE})
 register(EnvSpec(name="alfworld", tasks=AlfworldTasks, eval_split="valid_seen",
                  version=data_version, **_SHARED))
 register(EnvSpec(name="generated", tasks=_generated_tasks, eval_split="test",

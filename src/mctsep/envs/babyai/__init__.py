@@ -6,14 +6,14 @@
     describe.py   BabyAI-Text's description of the egocentric view (BALROG's text mode)
     engine.py     the Env: text or visual observations, outcome reward, exact snapshots
     expert.py     minigrid's BabyAI bot as the expert plan
-    prompt.py     the policy's system turns (text, visual)
+    prompt.py     the policy's system turns (text, visual; the action alone or the JSON reply)
 
-Importing this package registers two environments on the same tasks and engine: ``babyai``
-(text observations) and ``babyai_visual`` (a short text and the RGB frame of the agent's view
-in ``Step.image``). They are two names rather than a config field because the registry's
-``make(max_steps)`` is the one way the layers above build an engine, and ``env.name`` is the
-config value that already picks one. minigrid is imported when an engine or a task list is
-first built. docs/babyai.md has the levels, split sizes, modes and the expert's score.
+Importing this package registers ``babyai`` with two observation modes (``env.mode``):
+``text`` (the default: BabyAI-Text's description of the view) and ``visual`` (a short text and
+the RGB frame of the agent's view in ``Step.image``); the registry builds the engine in the
+configured mode (``EnvSpec.engine``). Tasks are the same in both modes (``Task.env`` is
+``babyai``), so results compare task by task. minigrid is imported when an engine or a task
+list is first built. docs/babyai.md has the levels, split sizes, modes and the expert's score.
 """
 
 from __future__ import annotations
@@ -21,16 +21,20 @@ from __future__ import annotations
 from pathlib import Path
 
 from mctsep.core.types import Task
-from mctsep.envs.babyai.engine import BabyAIEnv
+from mctsep.envs.babyai.engine import MODES, BabyAIEnv
 from mctsep.envs.babyai.levels import LEVELS, TASK_TYPES, minigrid_version
-from mctsep.envs.babyai.prompt import SYSTEM_PROMPT, VISUAL_SYSTEM_PROMPT
+from mctsep.envs.babyai.prompt import (
+    JSON_SYSTEM_PROMPT,
+    SYSTEM_PROMPT,
+    VISUAL_JSON_SYSTEM_PROMPT,
+    VISUAL_SYSTEM_PROMPT,
+)
 from mctsep.envs.babyai.tasks import SPLITS, BabyAITasks, slug
 from mctsep.envs.registry import EnvSpec, register
 
 __all__ = ["LEVELS", "SPLITS", "TASK_TYPES", "BabyAIEnv", "BabyAITasks"]
 
 TASKS_VERSION = "babyai tasks v1"
-VISUAL_ENV = "babyai_visual"
 
 
 def data_version(data_path: str | Path | None) -> str:
@@ -44,11 +48,11 @@ def _start_progress(task: Task) -> float:
     return 0.0  # minigrid's verifier judges a mission only after an action
 
 
-_SHARED = dict(task_types=TASK_TYPES, train_split="train", eval_split="test", slug=slug,
-               version=data_version, start_progress=_start_progress, metric="success")
-register(EnvSpec(name="babyai", tasks=lambda data_path: BabyAITasks("babyai"),
-                 make=lambda max_steps: BabyAIEnv(max_steps=max_steps, mode="text"),
-                 system_prompt=SYSTEM_PROMPT, **_SHARED))
-register(EnvSpec(name=VISUAL_ENV, tasks=lambda data_path: BabyAITasks(VISUAL_ENV),
-                 make=lambda max_steps: BabyAIEnv(max_steps=max_steps, mode="visual"),
-                 system_prompt=VISUAL_SYSTEM_PROMPT, **_SHARED))
+register(EnvSpec(
+    name="babyai", tasks=lambda data_path: BabyAITasks(),
+    make=lambda max_steps, mode: BabyAIEnv(max_steps=max_steps, mode=mode),
+    task_types=TASK_TYPES, train_split="train", eval_split="test", slug=slug,
+    version=data_version, start_progress=_start_progress, metric="success",
+    modes=MODES, system_prompt=SYSTEM_PROMPT, mode_prompts={"visual": VISUAL_SYSTEM_PROMPT},
+    json_prompts={"text": JSON_SYSTEM_PROMPT, "visual": VISUAL_JSON_SYSTEM_PROMPT},
+))

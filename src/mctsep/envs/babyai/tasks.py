@@ -18,7 +18,7 @@ checks the mission again on reset, so a task written under another minigrid vers
 lay out the same seed differently, is an error rather than a silently different episode.
 
 A task is ``Task(id="babyai:<gym id>/<seed>", goal=<mission>, task_type=<level name>,
-source=<gym id>, env=<"babyai" or "babyai_visual">)``.
+source=<gym id>, env="babyai")``, in either observation mode (``env.mode``).
 """
 
 from __future__ import annotations
@@ -85,8 +85,8 @@ def slug(task: Task) -> str:
 class BabyAITasks:
     """The BabyAI tasks as mctsep tasks (``envs.base.TaskSource``): splits train, valid, test.
 
-    ``env`` is the registered name the tasks carry (``babyai`` plays them in text,
-    ``babyai_visual`` with frames): the same ids either way, so results compare task by task.
+    ``env`` is the registered name the tasks carry (``babyai``); the observation mode is the
+    config's (``env.mode``), so a task is the same task in text and with frames.
     """
 
     def __init__(self, env: str = ENV_NAME, levels: tuple[Level, ...] = LEVELS) -> None:

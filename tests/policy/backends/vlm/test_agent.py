@@ -20,7 +20,7 @@ CFG = SearchConfig(simulations=2, max_depth=2, width=2, max_moves=2, seed=0)
 
 @pytest.fixture(scope="module")
 def task():
-    return BabyAITasks("babyai_visual").task(LEVELS[0], 2_000_000_000)
+    return BabyAITasks().task(LEVELS[0], 2_000_000_000)
 
 
 def test_a_search_on_babyai_visual_keeps_frames_and_notes(make_vlm, task) -> None:

@@ -136,6 +136,13 @@ class HFPolicy:
         }
 
     @classmethod
+    def model_path(cls, config: PolicyConfig) -> Path:
+        """The base model's folder (None: the converted default SmolLM2)."""
+        from mctsep.policy.backends.hf.loading import resolve_model_path
+
+        return resolve_model_path(config.model)
+
+    @classmethod
     def renderer(cls, config: PolicyConfig) -> PromptRenderer:
         """The prompts ``config``'s policy would see, without loading its weights: training
         rows are rendered with it, so they are the policy's own prompts."""

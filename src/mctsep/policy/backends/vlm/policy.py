@@ -56,6 +56,7 @@ from mctsep.policy.multimodal import (
     MULTIMODAL_SYSTEM_PROMPT,
     MultimodalPrompt,
     MultimodalRenderer,
+    renderer_options,
 )
 from mctsep.policy.prompts import CRITIC_QUESTION
 from mctsep.policy.replies import ActionMatch, Reply, count, parse_reply, read_reply
@@ -171,12 +172,15 @@ class VLMPolicy:
         """The prompts ``config``'s policy would see, from its processor alone (no weights)."""
         from mctsep.policy.backends.vlm.loading import load_processor, model_folder
 
-        return MultimodalRenderer(
-            load_processor(model_folder(config.model)),
-            representation=config.state_representation, history_window=config.history_window,
-            list_candidates=config.list_candidates,
-            system_prompt=config.system_prompt or MULTIMODAL_SYSTEM_PROMPT,
-        )
+        return MultimodalRenderer(load_processor(model_folder(config.model)),
+                                  **renderer_options(config))
+
+    @classmethod
+    def model_path(cls, config: PolicyConfig) -> Path:
+        """The base model's folder (the vlm backend has no built-in default)."""
+        from mctsep.policy.backends.vlm.loading import model_folder
+
+        return model_folder(config.model)
 
     @classmethod
     def from_config(cls, config: PolicyConfig) -> VLMPolicy:
@@ -186,18 +190,17 @@ class VLMPolicy:
         if config.critic_model is not None:
             raise PolicyError("policy.critic_model is not supported by the vlm backend: leave it "
                               "unset (the policy answers the critic question)")
-        if config.history_tokens is not None:
-            raise PolicyError("policy.history_tokens is not supported by the vlm backend: use "
-                              "policy.history_window")
+        options = renderer_options(config)  # refuses policy.history_tokens
         loaded = load_vlm(config.model, config.adapter, config.device, config.dtype)
         return cls(
             loaded.model, loaded.tokenizer,
-            state_representation=config.state_representation,
-            history_window=config.history_window, list_candidates=config.list_candidates,
+            state_representation=options["representation"],
+            history_window=options["history_window"], list_candidates=options["list_candidates"],
+            system_prompt=options["system_prompt"],
             cache_entries=config.hf.cache_entries, cache_mb=config.hf.cache_mb,
             score_batch=config.hf.score_batch, action_score=config.action_score,
             max_new_tokens=config.max_new_tokens, note_tokens=config.note_tokens,
-            critic_question=config.critic_question, system_prompt=config.system_prompt,
+            critic_question=config.critic_question,
             text_proposals=config.text_proposals,
             proposal_temperature=config.proposal_temperature,
         )
