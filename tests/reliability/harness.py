@@ -46,9 +46,10 @@ def _without_timing(value: Any) -> Any:
 def content(root: Path) -> dict[str, Any]:
     """What a run determines: trees, B, P, held-out split, evaluations, preference metrics.
 
-    Paths to the run's own folder are written relative to it; timings are left out; training
-    logs (runtimes) and adapter configs (PEFT lists target modules in hash order) are compared
-    by existence only, the adapter weights byte for byte.
+    Paths to the run's own folder are written relative to it; timings are left out
+    (``timings.json``: which stages ran, not their seconds); training logs (runtimes) and
+    adapter configs (PEFT lists target modules in hash order) are compared by existence only,
+    the adapter weights byte for byte.
     """
     out: dict[str, Any] = {}
     for path in sorted(root.rglob("*")):
@@ -57,7 +58,9 @@ def content(root: Path) -> dict[str, Any]:
             "report.html", ".lock", "settings.json"
         ):
             continue
-        if path.name in ("training_log.json", "sft_log.json", "dpo_log.json",
+        if rel == "timings.json":  # wall times differ run to run; which stages ran must not
+            out[rel] = list(json.loads(path.read_text()))
+        elif path.name in ("training_log.json", "sft_log.json", "dpo_log.json",
                          "adapter_config.json", "README.md"):
             out[rel] = "exists"
         elif path.suffix == ".safetensors":
