@@ -15,61 +15,35 @@ puts it in front of a policy for callers that want a policy back.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from mctsep.core.state import State
 from mctsep.policy.base import Describer, Policy, PolicyStats, greedy
 
 
 class Memo:
-    """Priors per (state, candidates); critic answers, proposals and notes per state; hits
-    count in ``stats``."""
+    """Answers per question: (kind, state, candidates) -> the policy's answer, where kind is
+    "prior", "critic", "propose" or "describe" (the search's ``Ask`` kinds). Every kind is a
+    function of its key (greedy decisions; proposals and notes seeded or greedy), so one store
+    serves them all, and a new kind of question needs no new method. Hits count in ``stats``."""
 
     def __init__(self, stats: PolicyStats | None = None) -> None:
         self.stats = stats if stats is not None else PolicyStats()
-        self._priors: dict[tuple[State, tuple[str, ...]], list[float]] = {}
-        self._critic: dict[State, float] = {}
-        self._proposals: dict[State, list[str]] = {}
-        self._notes: dict[State, str] = {}
+        self._answers: dict[tuple[str, State, tuple[str, ...]], Any] = {}
 
-    def prior(self, state: State, candidates: Sequence[str]) -> list[float] | None:
-        found = self._priors.get((state, tuple(candidates)))
-        if found is not None:
-            self.stats.memo_hits += 1
-            return list(found)
-        return None
+    def recall(self, kind: str, state: State, candidates: Sequence[str] = ()) -> Any | None:
+        """The remembered answer (lists come back as fresh lists), or None."""
+        found = self._answers.get((kind, state, tuple(candidates)))
+        if found is None:
+            return None
+        self.stats.memo_hits += 1
+        return list(found) if isinstance(found, tuple) else found
 
-    def keep_prior(self, state: State, candidates: Sequence[str], probs: Sequence[float]) -> None:
-        self._priors[(state, tuple(candidates))] = list(probs)
-
-    def critic(self, state: State) -> float | None:
-        found = self._critic.get(state)
-        if found is not None:
-            self.stats.memo_hits += 1
-        return found
-
-    def keep_critic(self, state: State, value: float) -> None:
-        self._critic[state] = float(value)
-
-    def proposals(self, state: State) -> list[str] | None:
-        """Free-text proposals (``GenerativePolicy.propose``: seeded by the state, so fixed)."""
-        found = self._proposals.get(state)
-        if found is not None:
-            self.stats.memo_hits += 1
-            return list(found)
-        return None
-
-    def keep_proposals(self, state: State, replies: Sequence[str]) -> None:
-        self._proposals[state] = list(replies)
-
-    def note(self, state: State) -> str | None:
-        """The note a describing policy wrote for ``state`` (its greedy what_you_see: fixed)."""
-        found = self._notes.get(state)
-        if found is not None:
-            self.stats.memo_hits += 1
-        return found
-
-    def keep_note(self, state: State, note: str) -> None:
-        self._notes[state] = note
+    def keep(self, kind: str, state: State, answer: Any, candidates: Sequence[str] = ()) -> None:
+        """Remember ``answer`` (a list is stored as a tuple: a caller's later edit cannot reach
+        the memo)."""
+        stored = tuple(answer) if isinstance(answer, list) else answer
+        self._answers[(kind, state, tuple(candidates))] = stored
 
 
 class MemoPolicy:
@@ -83,20 +57,20 @@ class MemoPolicy:
         self.memo = Memo(self.stats)
 
     def prior(self, state: State, candidates: Sequence[str]) -> list[float]:
-        found = self.memo.prior(state, candidates)
+        found = self.memo.recall("prior", state, candidates)
         if found is None:
             found = list(self.policy.prior(state, candidates))
-            self.memo.keep_prior(state, candidates, found)
+            self.memo.keep("prior", state, found, candidates)
         return found
 
     def act(self, state: State, candidates: Sequence[str]) -> str:
         return greedy(self.prior(state, candidates), candidates)
 
     def critic(self, state: State) -> float:
-        found = self.memo.critic(state)
+        found = self.memo.recall("critic", state)
         if found is None:
             found = float(self.policy.critic(state))
-            self.memo.keep_critic(state, found)
+            self.memo.keep("critic", state, found)
         return found
 
 
@@ -105,10 +79,10 @@ class DescribingMemoPolicy(MemoPolicy):
     too. A class of its own so that only a describing policy's memo is a Describer."""
 
     def describe(self, state: State) -> str:
-        found = self.memo.note(state)
+        found = self.memo.recall("describe", state)
         if found is None:
             found = self.policy.describe(state)  # type: ignore[attr-defined]
-            self.memo.keep_note(state, found)
+            self.memo.keep("describe", state, found)
         return found
 
 

@@ -258,13 +258,20 @@ class MCTS:
 
     # -- the questions, through the memo (search.memoise) ---------------------------------------
 
+    def _ask(self, kind: str, state: State, candidates: Sequence[str] = ()
+             ) -> Generator[Ask, Any, tuple[Any, bool]]:
+        """The answer to one question, from the memo where it was asked before; also whether
+        the model was asked."""
+        found = self._memo.recall(kind, state, candidates) if self._memo is not None else None
+        if found is not None:
+            return found, False
+        found = yield Ask(kind, state, tuple(candidates))  # type: ignore[arg-type]
+        if self._memo is not None:
+            self._memo.keep(kind, state, found, candidates)
+        return found, True
+
     def _ask_prior(self, state: State, candidates: Sequence[str]) -> Generator[Ask, Any, list]:
-        found = self._memo.prior(state, candidates) if self._memo is not None else None
-        if found is None:
-            found = yield Ask("prior", state, tuple(candidates))
-            if self._memo is not None:
-                self._memo.keep_prior(state, candidates, found)
-        return found
+        return (yield from self._ask("prior", state, candidates))[0]
 
     def _ask_act(self, state: State, candidates: Sequence[str]) -> Generator[Ask, Any, str]:
         """The greedy action: the argmax of the (remembered) prior under the memo, else the
@@ -275,21 +282,12 @@ class MCTS:
 
     def _ask_note(self, state: State) -> Generator[Ask, Any, str]:
         """A describing policy's note to go with an action taken in ``state``."""
-        found = self._memo.note(state) if self._memo is not None else None
-        if found is None:
-            found = str((yield Ask("describe", state)))
-            self.policy_calls += 1
-            if self._memo is not None:
-                self._memo.keep_note(state, found)
-        return found
+        note, asked = yield from self._ask("describe", state)
+        self.policy_calls += asked
+        return str(note)
 
     def _ask_critic(self, state: State) -> Generator[Ask, Any, float]:
-        found = self._memo.critic(state) if self._memo is not None else None
-        if found is None:
-            found = float((yield Ask("critic", state)))
-            if self._memo is not None:
-                self._memo.keep_critic(state, found)
-        return found
+        return float((yield from self._ask("critic", state))[0])
 
     def _expand(self, tree: Tree, index: int) -> Generator[Ask, Any, None]:
         node = tree.nodes[index]
@@ -400,10 +398,6 @@ class MCTS:
         form = free_text_form(self.env)
         if form is None or not self._writes:
             return offered
-        replies = self._memo.proposals(state) if self._memo is not None else None
-        if replies is None:
-            replies = list((yield Ask("propose", state)))
-            self.policy_calls += 1
-            if self._memo is not None:
-                self._memo.keep_proposals(state, replies)
-        return with_proposals(offered, form, replies)
+        replies, asked = yield from self._ask("propose", state)
+        self.policy_calls += asked
+        return with_proposals(offered, form, list(replies))
