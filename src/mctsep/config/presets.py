@@ -89,29 +89,35 @@ def train_preset(name: str, **overrides: Any) -> TrainConfig:
 
 
 def demo_config(env: str) -> RunConfig:
-    """Sized to finish within 15 minutes on a 2-core CPU with SmolLM2-135M: 6 evaluation tasks
-    (one per type) capped at 15 steps, 64 expert walkthroughs (one {"messages"} row each, as
-    configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations on 2 tasks
-    (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference in the
-    dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16 kernels)."""
+    """Sized to finish within 10 minutes on a 2-core CPU with SmolLM2-135M (WebShop: 15): 6
+    evaluation tasks (one per type) capped at 15 steps, 32 expert walkthroughs (one {"messages"}
+    row each, as configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations
+    on 2 tasks (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference
+    in the dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16
+    kernels). It proves every stage runs; the effect is measured by the reference runs."""
     from mctsep.envs import registry
 
     spec = registry.get(env)
-    # WebShop's rows are ~3x longer (a results page lists ten titles and prices: a walkthrough
-    # is ~1,800 tokens against ALFWorld's ~600), so its demo imitates 16 walkthroughs, keeps
-    # rows up to 4,096 tokens, and caps a generated query at 48 tokens.
+    # Expert SFT is compute-bound (forward + backward of every row: ~6 s per 600-token row on
+    # 2 cores), so the walkthroughs set the demo's time: 32 rows, 8 optimizer steps (64 took
+    # 6.7 of the 12.8 minutes measured on generated games). WebShop's rows are ~3x longer (a
+    # results page lists ten titles and prices), so its demo imitates 16 walkthroughs and keeps
+    # rows up to 4,096 tokens; its time goes to generated queries (~70 ms a token), so it
+    # writes one query per search page (the greedy one; the instruction is the other
+    # candidate), caps it at 32 tokens (an instruction is ~20) and evaluates 3 goals.
     shop = spec.metric == "reward"
     return RunConfig(
         env=EnvConfig(name=env, max_steps=15),
-        policy=PolicyConfig(list_candidates=False, **({"max_new_tokens": 48} if shop else {})),
+        policy=PolicyConfig(list_candidates=False,
+                            **({"max_new_tokens": 32, "text_proposals": 1} if shop else {})),
         search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
-        # one epoch of batches of 4 rows: 16 optimizer steps on the expert rows (WebShop: 4)
+        # one epoch of batches of 4 rows: 8 optimizer steps on the expert rows (WebShop: 4)
         train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
                            max_length=4096 if shop else 2048),
         loop=LoopConfig(
-            iterations=1, expert_split=spec.train_split, expert_tasks=16 if shop else 64,
+            iterations=1, expert_split=spec.train_split, expert_tasks=16 if shop else 32,
             search_split=spec.train_split, search_tasks=2, eval_split=spec.eval_split,
-            eval_limit=6, eval_sample="stratified",
+            eval_limit=3 if shop else 6, eval_sample="stratified",
         ),
     )
 
