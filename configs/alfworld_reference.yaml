@@ -41,6 +41,7 @@ loop:
   eval_limit: null       # all 140 games
   eval_sample: first
   eval_sft_on_b: true
+  eval_without_b: true   # the paper's "w/o B": DPO on iteration 1's P from expert SFT
   heldout_fraction: 0.2
 parallel:
   workers: 2

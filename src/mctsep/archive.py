@@ -198,12 +198,14 @@ def recorded_run(dest: Path) -> Path:
     return Path(read_json(Path(dest) / MANIFEST, dict)["run"])
 
 
-def unpack(dest: Path, run: Path) -> int:
+def unpack(dest: Path, run: Path, only: str | None = None) -> int:
     """Restore run folder ``run`` from archive ``dest``; returns the files written.
 
     A file the run folder already holds, as new as the packed one or newer, is kept: a run
     folder that went on after the last pack (the same machine) is never set back. Adapters come
-    back in the dtype they were trained in.
+    back in the dtype they were trained in. ``only``: restore just the files under this
+    run-relative folder ("iter_0/adapter"), as the demo takes a reference run's adapters
+    without its megabytes of trees.
     """
     dest, run = Path(dest), Path(run)
     if not is_archive(dest):
@@ -214,7 +216,10 @@ def unpack(dest: Path, run: Path) -> int:
         raise ArchiveError(f"{dest / MANIFEST}: archive format {manifest.get('format')!r}, this "
                            f"mctsep reads format {FORMAT}: unpack it with the mctsep that wrote it")
     written = 0
+    prefix = None if only is None else f"{only.strip('/')}/"
     for rel, entry in manifest["files"].items():
+        if prefix is not None and not rel.startswith(prefix):
+            continue
         src, target = dest / entry["stored"], run / rel
         if not src.is_file():
             raise ArchiveError(f"{src} is listed in {MANIFEST} but missing: the archive is "

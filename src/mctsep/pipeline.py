@@ -3,6 +3,10 @@
     base eval -> phase 1: SFT on D_expert -> eval
     for i in 1..T: MCTS with pi_{i-1} -> SFT on B -> DPO on P -> eval
 
+and, where the config asks, the paper's ablations from the same data: an evaluation after SFT on
+B, before DPO ("w/o DPO", ``loop.eval_sft_on_b``), and after iteration 1 a DPO on its P from
+the expert-SFT adapter, skipping SFT on B ("w/o B", ``loop.eval_without_b``).
+
 Each stage reads the files of earlier stages and writes its own (``layout.RunLayout``); a stage
 whose final file exists is skipped, and the long stages (search, evaluation) resume per task,
 so ``mctsep run --resume DIR`` continues a killed run without redoing finished work.
@@ -128,6 +132,10 @@ class Pipeline:
             self.stage(f"iteration {i}: DPO on P", self.dpo_on_p, i)
             self.stage(f"iteration {i}: eval after DPO", self.evaluate, layout.adapter(i),
                        layout.eval(i), f"after iteration {i}")
+            if i == 1 and loop.eval_without_b:  # the paper's "w/o B" row, from the same P
+                self.stage("ablation w/o B: DPO on P", self.dpo_without_b)
+                self.stage("ablation w/o B: eval", self.evaluate, layout.adapter_without_b,
+                           layout.eval_without_b, "ablation w/o B")
 
     def stage(self, name: str, work: Callable[..., Any], *args: Any) -> None:
         """Run one stage (it skips itself when done), add its wall time to ``timings.json``
@@ -244,44 +252,67 @@ class Pipeline:
         _adapter_stage(out, train, logs, f"sft_{i}", self.cfg.train.adapter_dtype)
 
     def dpo_on_p(self, i: int) -> None:
-        from mctsep.train.dpo import train_dpo
-        from mctsep.train.preference import preference_metrics, preference_record
-
         out = self.layout.adapter(i)
         if out.exists():
             return
         it = self.layout.iteration(i)
-        start = self.layout.adapter_sft(i)
         rows = read_jsonl(self.layout.search(i) / "dpo.jsonl")
         train, heldout = split_by_task(rows, self.cfg.loop.heldout_fraction, self.cfg.loop.seed)
         write_jsonl(it / "dpo_train.jsonl", train)
         write_jsonl(it / "dpo_heldout.jsonl", heldout)
+        self._dpo(f"iteration {i}", self.layout.adapter_sft(i), train, heldout, out=out,
+                  folder=it, name=f"dpo_{i}", bar=f"iter {i}: DPO")
+
+    def dpo_without_b(self) -> None:
+        """The paper's "w/o B": iteration 1's DPO rows (train and held out, as its DPO split
+        them) trained from the expert-SFT adapter, so the one difference from iteration 1's
+        policy is the SFT on B it skipped."""
+        out = self.layout.adapter_without_b
+        if out.exists():
+            return
+        it = self.layout.iteration(1)
+        files = [it / "dpo_train.jsonl", it / "dpo_heldout.jsonl"]
+        if missing := [f for f in files if not f.is_file()]:
+            raise TrainError(f"{missing[0]} not found: the w/o B ablation trains on iteration "
+                             "1's DPO rows, written by its DPO stage")
+        train, heldout = (read_jsonl(f) for f in files)
+        self.layout.without_b.mkdir(parents=True, exist_ok=True)  # its pending adapter's parent
+        self._dpo("ablation w/o B", self.layout.adapter(0), train, heldout, out=out,
+                  folder=self.layout.without_b, name="dpo_without_b", bar="w/o B: DPO")
+
+    def _dpo(self, who: str, start: Path, train: list[dict[str, Any]],
+             heldout: list[dict[str, Any]], *, out: Path, folder: Path, name: str,
+             bar: str) -> None:
+        """DPO from ``start`` into adapter ``out`` (``start`` copied when P is empty), its log
+        and held-out preference metrics before/after into ``folder``; ``who`` leads each line."""
+        from mctsep.train.dpo import train_dpo
+        from mctsep.train.preference import preference_metrics, preference_record
 
         def train_on_p(pending: Path) -> None:
             if not train:
-                self.say(f"iteration {i}: P is empty; no DPO")
+                copied = start.relative_to(self.layout.root).as_posix()
+                self.say(f"{who}: P is empty; no DPO ({copied} copied unchanged)")
                 _copy_adapter(start, pending)
                 return
-            self.say(f"iteration {i}: DPO on {len(train)} pairs ({len(heldout)} held out)")
+            self.say(f"{who}: DPO on {len(train)} pairs ({len(heldout)} held out)")
             train_dpo(self.base_model, train, pending, self.cfg.train, adapter=start,
-                      callbacks=self._bar(f"iter {i}: DPO"))
+                      callbacks=self._bar(bar))
 
         def logs_and_metrics(pending: Path) -> None:
             if not train:
                 return
-            write_json(it / "dpo_log.json", _log_history(pending), indent=1)
+            write_json(folder / "dpo_log.json", _log_history(pending), indent=1)
             before = _metrics(preference_metrics, self.base_model, start, heldout)
             after = _metrics(preference_metrics, self.base_model, pending, heldout)
             record = preference_record(before, after, len(heldout), len(train))
-            write_json(it / "preference.json", record, indent=1)
+            write_json(folder / "preference.json", record, indent=1)
             if changed := record["flips"]:
-                self.say(f"iteration {i}: held-out preference accuracy "
+                self.say(f"{who}: held-out preference accuracy "
                          f"{before['accuracy']:.2f} -> {after['accuracy']:.2f} "
                          f"({changed['to_right']} rows became right, {changed['to_wrong']} "
                          "wrong)")
 
-        _adapter_stage(out, train_on_p, logs_and_metrics, f"dpo_{i}",
-                       self.cfg.train.adapter_dtype)
+        _adapter_stage(out, train_on_p, logs_and_metrics, name, self.cfg.train.adapter_dtype)
 
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
         from mctsep.evaluate import evaluate

@@ -92,3 +92,30 @@ def test_wall_times_add_up_over_resumed_attempts_and_print_in_order(
     out = capsys.readouterr().out
     assert re.search(r"\| after MCTS-EP iteration 1 +\|", out)  # markdown: piped, not a tty
     assert re.search(r"\| eval: base model +\| +0\.1 \|", out)
+
+
+def test_the_w_o_b_ablation_is_a_row_beside_w_o_dpo_with_its_own_p_accuracy(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = full_run(tmp_path / "run", eval_sft=True, without_b=True)
+    got = rows(stage_table(root))
+    assert [r["stage"] for r in got] == ["base model", "after expert SFT",
+                                         "after DPO on P only, iteration 1 (w/o B)",
+                                         "after SFT on B, iteration 1 (w/o DPO)",
+                                         "after MCTS-EP iteration 1"]
+    without_b, final = got[2], got[4]
+    assert without_b["success"] == "0.61"  # 11/18: its own eval, not iteration 1's
+    # trained on iteration 1's P and no B; its held-out accuracy from ablation/without_b/
+    assert (without_b["|B|"], without_b["|P|"]) == ("-", final["|P|"])
+    assert without_b["held-out pref. acc."] == "0.50 -> 0.75"
+    assert final["held-out pref. acc."] == "0.55 -> 0.88"  # iteration 1's own, unchanged
+    assert main(["report", str(root), "--tables"]) == 0
+    out = capsys.readouterr().out
+    assert out.index("(w/o B)") < out.index("(w/o DPO)") < out.index("after MCTS-EP iteration 1")
+    assert re.search(r"\| after DPO on P only, iteration 1 \(w/o B\) +\| +18 +\| +0\.61 \|", out)
+
+
+def test_without_the_ablations_files_there_is_no_w_o_b_row(tmp_path: Path) -> None:
+    root = full_run(tmp_path / "run", eval_sft=True, without_b=True)
+    (root / "ablation/without_b/eval/eval.json").unlink()  # trained, not evaluated yet
+    assert not any("w/o B" in r["stage"] for r in rows(stage_table(root)))

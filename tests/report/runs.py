@@ -25,8 +25,9 @@ from tests.search.fakes import TASK, FakeEnv, FakePolicy
 
 TASKS_PER_TYPE = 3  # 18 tasks per evaluation
 # Wins per stage out of 18; the overall success rates are 2/18, 9/18, 15/18 -> 0.11, 0.50, 0.83,
-# and 12/18 -> 0.67 after SFT on B, before DPO (iter_1/eval_sft, where a run writes it).
-WINS = {"base": 2, "iter_0": 9, "iter_1_sft": 12, "iter_1": 15}
+# and 12/18 -> 0.67 after SFT on B, before DPO (iter_1/eval_sft, where a run writes it), 11/18
+# -> 0.61 after iteration 1's DPO from the expert-SFT adapter (ablation/without_b/eval: "w/o B").
+WINS = {"base": 2, "iter_0": 9, "iter_1_sft": 12, "iter_1": 15, "without_b": 11}
 # A WebShop-like run: (wins out of 10, reward of a lost episode) per stage.
 SHOP_TYPES = ("beauty", "electronics", "fashion", "garden", "grocery")
 SHOP = {"base": (1, 0.2), "iter_0": (3, 0.4), "iter_1_sft": (4, 0.5), "iter_1": (6, 0.6)}
@@ -112,9 +113,11 @@ def write_search(folder: Path, weights: dict[str, float], extra_tasks: int = 5) 
     return tree
 
 
-def full_run(root: Path, eval_sft: bool = False) -> Path:
+def full_run(root: Path, eval_sft: bool = False, without_b: bool = False) -> Path:
     """A run that finished iteration 1 and stopped inside iteration 2 (search and SFT only);
-    ``eval_sft``: with iteration 1's evaluation after SFT on B (``loop.eval_sft_on_b``)."""
+    ``eval_sft``: with iteration 1's evaluation after SFT on B (``loop.eval_sft_on_b``);
+    ``without_b``: with the "w/o B" ablation's DPO logs and evaluation (``loop.eval_without_b``).
+    """
     layout = RunLayout(root)
     root.mkdir(parents=True, exist_ok=True)
     layout.config.write_text("env: alfworld\nsearch:\n  preset: tiny\ntrain:\n  iterations: 3\n")
@@ -133,11 +136,22 @@ def full_run(root: Path, eval_sft: bool = False) -> Path:
     _json(layout.eval(1) / "eval.json", eval_report("iter_1"))
     if eval_sft:
         _json(layout.eval_sft(1) / "eval.json", eval_report("iter_1_sft"))
+    if without_b:
+        write_without_b(layout)
     it2 = layout.iteration(2)
     write_search(layout.search(2), MISLEADING, extra_tasks=3)
     _json(it2 / "sft_log.json", sft_log(20, 0.8))
     _json(it2 / "dpo_log.json", dpo_log(10, accuracies=False))  # a log without accuracies
     return root
+
+
+def write_without_b(layout: RunLayout) -> None:
+    """The files of the "w/o B" ablation, as ``Pipeline.dpo_without_b`` and its eval write them."""
+    _json(layout.without_b / "dpo_log.json", dpo_log(12))
+    _json(layout.without_b / "preference.json", {"before": {"accuracy": 0.5, "margin": 0.0},
+                                                 "after": {"accuracy": 0.75, "margin": 0.2},
+                                                 "rows": 16, "train_rows": 40})
+    _json(layout.eval_without_b / "eval.json", eval_report("without_b"))
 
 
 def shop_run(root: Path, metric: str | None = "reward") -> Path:

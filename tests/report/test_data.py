@@ -75,3 +75,38 @@ def test_an_alfworld_run_leads_with_success(tmp_path: Path) -> None:
     assert run.metric == "success"
     assert all(s.metric == "success" for s in run.stages)
     assert run.stages[0].report == eval_report("base")  # read as written: no metric added
+
+
+WITHOUT_B_LABEL = "iter_1 after DPO on P only (w/o B)"
+
+
+def test_the_without_b_ablation_is_a_stage_just_before_iteration_1s_w_o_dpo(
+    tmp_path: Path,
+) -> None:
+    run = load_run(full_run(tmp_path / "run", eval_sft=True, without_b=True))
+    assert [s.name for s in run.stages] == ["base", "iter_0", "without_b", "iter_1_sft",
+                                            "iter_1", "iter_2"]  # the paper's ablation order
+    ablation = run.stages[2]
+    assert ablation.label == WITHOUT_B_LABEL and ablation.without_b and ablation.iteration == 1
+    assert not ablation.before_dpo
+    assert ablation.eval_path == tmp_path / "run/ablation/without_b/eval/eval.json"
+    assert ablation.report is not None and ablation.report["overall"]["successes"] == 11
+    assert run.without_b is not None and run.without_b.dpo_log
+    assert run.without_b.preference["after"]["accuracy"] == 0.75  # type: ignore[index]
+    without_dpo = run.stages[3]
+    assert not without_dpo.without_b and without_dpo.label == SFT_LABEL
+
+
+def test_without_the_ablation_folder_there_is_no_w_o_b_stage(tmp_path: Path) -> None:
+    run = load_run(full_run(tmp_path / "run", eval_sft=True))
+    assert run.without_b is None and not any(s.without_b for s in run.stages)
+
+
+def test_a_damaged_w_o_b_file_is_a_problem_line_not_an_exception(tmp_path: Path) -> None:
+    root = full_run(tmp_path / "run", without_b=True)
+    (root / "ablation/without_b/preference.json").write_text("[1]")
+    run = load_run(root)
+    assert run.without_b is not None and run.without_b.preference is None
+    assert run.problems == [
+        "ablation/without_b/preference.json is a JSON list, expected a dict: ignored"]
+    assert next(s for s in run.stages if s.without_b).report is not None

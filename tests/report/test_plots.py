@@ -1,13 +1,16 @@
-"""The stage plot: reward x 100 first where it is the headline; the w/o DPO stage in place."""
+"""The stage plot: reward x 100 first where it is the headline; the w/o DPO and w/o B stages in
+place."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import pytest
 from matplotlib.axes import Axes
 
 from mctsep.report.data import load_run
-from mctsep.report.plots import eval_figure, eval_plot
+from mctsep.report.plots import dpo_plot, eval_figure, eval_plot
 from tests.report.runs import full_run, shop_report, shop_run
 
 SFT_TICK = "iter_1\nafter SFT on B\n(w/o DPO)"
@@ -63,3 +66,27 @@ def test_an_alfworld_run_keeps_its_two_panels(tmp_path: Path) -> None:
     plot = eval_plot(run, root / "plots")
     assert plot.title == "Success rate and steps per stage"
     assert plot.note == "Error bars: Wilson 95% interval of the success rate."
+
+
+def test_the_w_o_b_stage_is_a_point_before_w_o_dpo_and_its_dpo_a_dashed_curve(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    root = full_run(tmp_path / "run", eval_sft=True, without_b=True)
+    run = load_run(root)
+    fig = eval_figure(run, run.evaluated())
+    # five stages: labels wrapped as a reward run's three panels wrap them
+    assert ticks(fig.axes[0]) == ["base", "iter_0\n(expert\nSFT)",
+                                  "iter_1\nafter DPO\non P only\n(w/o B)",
+                                  "iter_1\nafter SFT\non B\n(w/o DPO)", "iter_1"]
+    assert [round(v, 2) for v in fig.axes[0].get_lines()[0].get_ydata()] == [0.11, 0.5, 0.61,
+                                                                              0.67, 0.83]
+    drawn: list[tuple[str, str]] = []
+    original = Axes.plot
+
+    def spy(ax: Axes, *args: Any, **kwargs: Any) -> Any:  # each DPO curve's label and style
+        drawn.append((kwargs.get("label"), args[2]))
+        return original(ax, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "plot", spy)
+    assert dpo_plot(run, root / "plots").path is not None
+    assert ("w/o B", "--") in drawn and ("iter_1", "-") in drawn

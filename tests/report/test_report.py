@@ -229,3 +229,37 @@ def test_an_alfworld_run_shows_no_reward(built_run: Path) -> None:
                                 "steps (successes)"]
     assert "Error bars: Wilson 95% interval of the success rate." in evaluation
     assert "after SFT on B" not in html_of(built_run)  # no eval_sft/: no such stage
+
+
+def test_the_w_o_b_ablation_is_reported_next_to_w_o_dpo(tmp_path: Path) -> None:
+    html = html_of(build_report(full_run(tmp_path / "run", eval_sft=True,
+                                         without_b=True)).parent)
+    evaluation = section(html, "evaluation")
+    label = "iter_1 after DPO on P only (w/o B)"
+    stages = re.findall(r"<h3>(.*?)</h3>", evaluation)
+    assert stages[:5] == ["base", "iter_0 (expert SFT)", label,
+                          "iter_1 after SFT on B (w/o DPO)", "iter_1"]
+    own = evaluation.split(f"<h3>{label}</h3>")[1].split("<h3>")[0]
+    assert "<td>0.61</td>" in own  # 11/18, its own numbers
+    comparison = evaluation.split("<h3>Comparison")[1]
+    assert comparison.index(f"mctsep {label}") < comparison.index(
+        "mctsep iter_1 after SFT on B (w/o DPO)")
+    assert comparison.count("<tr class=\"ours\">") == 15  # 5 stages x 3 rows
+    status = section(html, "status")
+    assert row_names(status) == ["base", "iter_0 (expert SFT)", label,
+                                 "iter_1 after SFT on B (w/o DPO)", "iter_1", "iter_2"]
+    ablation_row = re.findall(r"<tr[^>]*>(.*?)</tr>", status, re.S)[3]  # header row first
+    cells = re.findall(r"<td[^>]*>(.*?)</td>", ablation_row, re.S)
+    # eval.json, no search, no SFT log, its own DPO log and preference.json, no trees
+    assert [re.sub(r"<.*?>", "", c) for c in cells[1:]] == ["yes", "-", "-", "yes", "yes", "-"]
+    training = section(html, "training")
+    named = r"<td[^>]*>w/o B \(from iter_0\)</td>"
+    assert len(re.findall(named, training)) == 2  # last logged values, held-out accuracy
+    prefs = training.split("Held-out preference accuracy")[1]
+    ablation_pref = re.split(named, prefs)[1].split("</tr>")[0]
+    assert re.findall(r"<td[^>]*>(.*?)</td>", ablation_pref)[:4] == ["40", "16", "0.500",
+                                                                    "0.750"]
+
+
+def test_a_run_without_the_ablation_names_no_w_o_b(built_run: Path) -> None:
+    assert "w/o B" not in html_of(built_run)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +27,8 @@ from mctsep.core.layout import RunLayout
 from mctsep.evaluate.tables import reward_cell, reward_ci_cell, success_ci_cell
 
 if TYPE_CHECKING:  # the report's reader is imported when the table is drawn
+    from mctsep.pipeline import Pipeline
+    from mctsep.reference import Reference
     from mctsep.report.data import Run, Stage
 
 console = Console()
@@ -102,8 +105,12 @@ def run(
     execute(cfg, root, force=force, archive=archive)
 
 
-def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | None = None) -> None:
-    """Check everything cheap, claim the folder (its settings, one writer), then run."""
+def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | None = None,
+            then: Callable[[Pipeline], Table] | None = None) -> None:
+    """Check everything cheap, claim the folder (its settings, one writer), then run.
+
+    ``then``: more work in the claimed folder once the run is done, returning the table printed
+    in place of ``stage_table`` (the demo evaluates a reference run's adapters there)."""
     from mctsep.core.folder import ensure_writable
     from mctsep.pipeline import Pipeline
     from mctsep.provenance import claim, run_settings
@@ -115,7 +122,8 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
         pipeline = Pipeline(cfg, root, say=say, bars=bars, archive=archive)  # validates first
         with claim(root, "run", run_settings(cfg), force=force):
             pipeline.run()
-    print_table(console, stage_table(root))
+            summary = stage_table(root) if then is None else then(pipeline)
+    print_table(console, summary)
     print_table(console, timings_table(root))
     try:
         from mctsep.report import build_report
@@ -178,6 +186,8 @@ def summary_label(stage: Stage) -> str:
         return "base model"
     if stage.iteration == 0:
         return "after expert SFT"
+    if stage.without_b:
+        return f"after DPO on P only, iteration {stage.iteration} (w/o B)"
     if stage.before_dpo:
         return f"after SFT on B, iteration {stage.iteration} (w/o DPO)"
     return f"after MCTS-EP iteration {stage.iteration}"
@@ -185,8 +195,12 @@ def summary_label(stage: Stage) -> str:
 
 def _search_cells(run: Run, stage: Stage) -> tuple[str, str, str]:
     """|B|, |P| and held-out preference accuracy of an iteration's final stage; "-" elsewhere
-    (before DPO, the pairs have not been trained on yet)."""
+    (before DPO, the pairs have not been trained on yet). The "w/o B" row trained on no B but
+    on iteration 1's P, with its own held-out accuracy (from the expert-SFT adapter)."""
     it = next((i for i in run.iterations if i.index == stage.iteration), None)
+    if stage.without_b:
+        p = "-" if it is None or it.p is None else str(it.p)
+        return "-", p, _held_out_accuracy(run.without_b.preference if run.without_b else None)
     if it is None or it.index == 0 or stage.before_dpo:
         return "-", "-", "-"
     b, p = ("-" if n is None else str(n) for n in (it.b, it.p))
@@ -208,9 +222,18 @@ def demo(
         None, help="alfworld, generated or webshop (default: alfworld when ALFWORLD_DATA is "
         "set, else generated)."
     ),
+    reference: Path | None = typer.Option(
+        None, "--reference", help="A reference run's archive (results/<date>-<env>-reference/"
+        "run) whose adapters after expert SFT and after its last iteration are evaluated beside "
+        "the demo's own stages (default: the newest committed one for the environment)."),
+    no_reference: bool = typer.Option(
+        False, "--no-reference", help="Only the demo's own stages: no reference run's rows."),
 ) -> None:
     """The main job on the embedded default: base model, after expert SFT, after one MCTS-EP
-    iteration, as one table, plus the report."""
+    iteration, as one table, plus the report. Where a reference run is committed, its adapters
+    after expert SFT and after its last iteration are evaluated on the same tasks too, each row
+    labelled with where it came from ("this demo: ..." or "reference run (results/...): ..."):
+    the demo's one small iteration proves every stage runs, the reference shows the effect."""
     env = env or ("alfworld" if os.environ.get("ALFWORLD_DATA") else "generated")
     layout = RunLayout(out)
     from mctsep.pipeline import load_config  # a folder's config, keys added since included
@@ -219,4 +242,27 @@ def demo(
     console.print(f"demo: SmolLM2-135M on {cfg.env.name} tasks -> {out} "
                   f"(eval {cfg.loop.eval_limit} {cfg.loop.eval_split} tasks per stage)",
                   highlight=False)
-    execute(cfg, out)
+    if no_reference and reference is not None:
+        raise ConfigError("--reference PATH and --no-reference: choose one")
+    ref: Reference | None = None
+    if not no_reference:  # before the long stages: a bad --reference fails at once
+        from mctsep.reference import plan_reference
+
+        ref = plan_reference(cfg, reference,
+                             say=lambda m: console.print(m, style="dim", highlight=False))
+    if ref is None:
+        execute(cfg, out)
+        return
+
+    def beside_reference(pipeline: Pipeline) -> Table:
+        from mctsep.core.errors import UserError
+        from mctsep.reference import evaluate_reference, with_reference_rows
+
+        try:
+            folder = evaluate_reference(pipeline, ref)
+        except UserError as exc:  # the demo's own rows are measured: print them regardless
+            pipeline.say(f"{ref.label} left out: {exc}")
+            return stage_table(out)
+        return with_reference_rows(stage_table(out), ref.label, stage_table(folder))
+
+    execute(cfg, out, then=beside_reference)

@@ -46,6 +46,7 @@ INTRODUCED: dict[str, Any] = {
     "env.mode": None,
     "train.vision_sft": True,
     "train.vision_dpo": False,
+    "loop.eval_without_b": False,
 }
 
 

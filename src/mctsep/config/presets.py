@@ -90,7 +90,7 @@ def train_preset(name: str, **overrides: Any) -> TrainConfig:
 
 def demo_config(env: str) -> RunConfig:
     """Sized to finish within 10 minutes on a 2-core CPU with SmolLM2-135M (WebShop: 15): 6
-    evaluation tasks (one per type) capped at 15 steps, 32 expert walkthroughs (one {"messages"}
+    evaluation tasks (one per type) capped at 15 steps, 16 expert walkthroughs (one {"messages"}
     row each, as configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations
     on 2 tasks (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference
     in the dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16
@@ -99,10 +99,10 @@ def demo_config(env: str) -> RunConfig:
 
     spec = registry.get(env)
     # Expert SFT is compute-bound (forward + backward of every row: ~6 s per 600-token row on
-    # 2 cores), so the walkthroughs set the demo's time: 32 rows, 8 optimizer steps (64 took
-    # 6.7 of the 12.8 minutes measured on generated games). WebShop's rows are ~3x longer (a
-    # results page lists ten titles and prices), so its demo imitates 16 walkthroughs and keeps
-    # rows up to 4,096 tokens; its time goes to generated queries (~70 ms a token), so it
+    # 2 cores), so the walkthroughs set the demo's time: 16 rows, 4 optimizer steps (on the
+    # generated games 64 took 6.7 of 12.8 minutes, 32 took 3.4 of 11.5). WebShop's rows are
+    # ~3x longer (a results page lists ten titles and prices), so its demo keeps rows up to
+    # 4,096 tokens; its time goes to generated queries (~70 ms a token), so it
     # writes one query per search page (the greedy one; the instruction is the other
     # candidate), caps it at 32 tokens (an instruction is ~20) and evaluates 3 goals.
     shop = spec.metric == "reward"
@@ -111,11 +111,11 @@ def demo_config(env: str) -> RunConfig:
         policy=PolicyConfig(list_candidates=False,
                             **({"max_new_tokens": 32, "text_proposals": 1} if shop else {})),
         search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
-        # one epoch of batches of 4 rows: 8 optimizer steps on the expert rows (WebShop: 4)
+        # one epoch of batches of 4 rows: 4 optimizer steps on the expert rows
         train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
                            max_length=4096 if shop else 2048),
         loop=LoopConfig(
-            iterations=1, expert_split=spec.train_split, expert_tasks=16 if shop else 32,
+            iterations=1, expert_split=spec.train_split, expert_tasks=16,
             search_split=spec.train_split, search_tasks=2, eval_split=spec.eval_split,
             eval_limit=3 if shop else 6, eval_sample="stratified",
         ),

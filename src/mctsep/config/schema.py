@@ -294,6 +294,9 @@ class LoopConfig(Section):
     eval_sft_on_b: bool = Field(False, description=(
         "Also evaluate each iteration after SFT on B, before DPO (iter_<i>/eval_sft): the "
         "paper's 'w/o DPO' ablation from the same data."))
+    eval_without_b: bool = Field(False, description=(
+        "After iteration 1, also train DPO on its P from the expert-SFT adapter, no SFT on B, "
+        "and evaluate it (ablation/without_b): the paper's 'w/o B' ablation from the same data."))
     heldout_fraction: float = Field(0.2, ge=0, lt=1, description=(
         "Share of P's tasks kept out of DPO, to measure held-out preference accuracy."))
     seed: int = 0

@@ -16,14 +16,17 @@
     <run>/iter_<i>/preference.json    held-out preference accuracy / margin before and after DPO
     <run>/iter_<i>/eval_sft/          evaluation after SFT on B, before DPO (loop.eval_sft_on_b)
     <run>/iter_<i>/eval/              evaluation of the iteration's final policy
+    <run>/ablation/without_b/         the paper's "w/o B" row (loop.eval_without_b): adapter/
+                                      (DPO on iteration 1's dpo_train.jsonl from iter_0/adapter,
+                                      no SFT on B), dpo_log.json, preference.json, eval/
     <run>/timings.json                wall seconds per stage, summed over resumed attempts
     <run>/report.html, plots/, trees/ drawn from the files above by `mctsep report`
 
 A stage is done when its last file exists (adapters and JSON files are written atomically), so
-a killed run resumes at the first missing one. A training stage trains into
-``iter_<i>/.adapter.pending`` (complete, already renamed into place), writes its logs and metrics,
-and renames it to ``adapter/`` last. ``settings.json`` and ``.lock`` are the folder's
-(``core.folder``).
+a killed run resumes at the first missing one. A training stage trains into ``.<name>.pending``
+beside its adapter (``iter_<i>/.adapter.pending``; complete, already renamed into place), writes
+its logs and metrics, and renames it to ``<name>/`` last. ``settings.json`` and ``.lock`` are the
+folder's (``core.folder``).
 """
 
 from __future__ import annotations
@@ -67,6 +70,20 @@ class RunLayout:
 
     def eval_sft(self, i: int) -> Path:
         return self.iteration(i) / "eval_sft"
+
+    @property
+    def without_b(self) -> Path:
+        """The "w/o B" ablation's folder: outside every ``iter_<i>``, whose files are the loop's."""
+        return self.root / "ablation" / "without_b"
+
+    @property
+    def adapter_without_b(self) -> Path:
+        """Iteration 1's DPO on P started from the expert-SFT adapter, skipping SFT on B."""
+        return self.without_b / "adapter"
+
+    @property
+    def eval_without_b(self) -> Path:
+        return self.without_b / "eval"
 
     def iterations(self) -> list[int]:
         found = []

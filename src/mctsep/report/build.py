@@ -26,6 +26,8 @@ from mctsep.search.tree import frames_folder
 SECTIONS = (("status", "Run status"), ("evaluation", "Evaluation"), ("data", "B and P"),
             ("training", "Training"), ("cost", "Search cost"), ("trees", "Search trees"),
             ("config", "Config"))
+# the "w/o B" ablation's name in the training tables: iteration 1's P, trained from iter_0
+WITHOUT_B = "w/o B (from iter_0)"
 
 
 def build_report(run_dir: Path) -> Path:
@@ -134,8 +136,14 @@ def _stage_files(run: Run, stage: Stage) -> list[str]:
     """The search, sft_log, dpo_log, preference and trees marks of one status row.
 
     An iteration's files go on its final stage's row; the row of its evaluation after SFT on B
-    shows only that eval.json, so no file is counted twice.
+    shows only that eval.json, so no file is counted twice. The "w/o B" row shows its own DPO's
+    files (ablation/without_b/): it searched nothing and trained on no B.
     """
+    if stage.without_b:
+        ablation = run.without_b
+        logged = ablation is not None and ablation.dpo_log is not None
+        measured = ablation is not None and ablation.preference is not None
+        return ["-", "-", yn(logged), yn(measured), "-"]
     it = next((i for i in run.iterations if i.index == stage.iteration), None)
     if it is None or stage.before_dpo:
         return ["-"] * 5
@@ -212,27 +220,27 @@ def _data(run: Run, plot: Plot) -> str:
 
 def _training(run: Run, sft: Plot, dpo: Plot) -> str:
     parts = [_figure(sft), _figure(dpo)]
-    rows = []
-    for it in run.iterations:
-        if it.sft_log is None and it.dpo_log is None:
-            continue
-        rows.append([it.name, _last(it.sft_log, "loss"), _steps(it.sft_log),
-                     _last(it.dpo_log, "loss"), _last(it.dpo_log, "rewards/margins"),
-                     _last(it.dpo_log, "rewards/accuracies"), _steps(it.dpo_log)])
+    trained = [(it.name, it.sft_log, it.dpo_log, it.preference) for it in run.iterations]
+    if (ablation := run.without_b) is not None:  # its DPO beside iteration 1's
+        trained.append((WITHOUT_B, None, ablation.dpo_log, ablation.preference))
+    rows = [[name, _last(sft_log, "loss"), _steps(sft_log), _last(dpo_log, "loss"),
+             _last(dpo_log, "rewards/margins"), _last(dpo_log, "rewards/accuracies"),
+             _steps(dpo_log)]
+            for name, sft_log, dpo_log, _ in trained if sft_log is not None or dpo_log is not None]
     if rows:
         parts.append("<h3>Last logged values</h3>")
         parts.append(table(["iteration", "SFT loss", "SFT steps", "DPO loss", "DPO margin",
                             "DPO accuracy", "DPO steps"], rows))
-    prefs = [it for it in run.iterations if it.preference]
+    prefs = [(name, pref) for name, _, _, pref in trained if pref]
     if prefs:
         parts.append("<h3>Held-out preference accuracy (before / after DPO)</h3>")
         parts.append(table(
             ["iteration", "DPO train rows", "held-out rows", "accuracy before",
              "accuracy after", "per-token accuracy before", "per-token accuracy after",
              "margin before", "margin after"],
-            [[it.name, *(_opt((it.preference or {}).get(k)) for k in ("train_rows", "rows")),
-              *(_g(it.preference, w, k) for k in ("accuracy", "normalized_accuracy", "margin")
-                for w in ("before", "after"))] for it in prefs]))
+            [[name, *(_opt(pref.get(k)) for k in ("train_rows", "rows")),
+              *(_g(pref, w, k) for k in ("accuracy", "normalized_accuracy", "margin")
+                for w in ("before", "after"))] for name, pref in prefs]))
     else:
         parts.append(note("No preference.json yet: held-out preference accuracy not shown."))
     return _section("training", *parts)

@@ -27,8 +27,10 @@ if TYPE_CHECKING:  # the registry is imported where a run's environment is looke
 @dataclass
 class Stage:
     """One evaluated policy: the base model, iter_0 (after expert SFT), iter_i after SFT on B
-    (``before_dpo``: the paper's "w/o DPO" ablation, where ``loop.eval_sft_on_b`` wrote it) and
-    iter_i (after MCTS-EP). ``iteration`` is None for the base model."""
+    (``before_dpo``: the paper's "w/o DPO" ablation, where ``loop.eval_sft_on_b`` wrote it),
+    iteration 1's DPO on P from the expert-SFT adapter (``without_b``: the paper's "w/o B"
+    ablation, where ``loop.eval_without_b`` wrote it) and iter_i (after MCTS-EP).
+    ``iteration`` is None for the base model."""
 
     name: str
     label: str
@@ -36,6 +38,7 @@ class Stage:
     report: dict[str, Any] | None
     iteration: int | None = None
     before_dpo: bool = False
+    without_b: bool = False
 
     @property
     def metric(self) -> str:
@@ -65,12 +68,22 @@ class Iteration:
 
 
 @dataclass
+class WithoutB:
+    """The files of the "w/o B" ablation's DPO (``layout.without_b``), as an iteration's."""
+
+    root: Path
+    dpo_log: list[dict[str, Any]] | None = None
+    preference: dict[str, Any] | None = None
+
+
+@dataclass
 class Run:
     root: Path
     config_text: str | None
     stages: list[Stage]
     iterations: list[Iteration]
     problems: list[str] = field(default_factory=list)
+    without_b: WithoutB | None = None  # None: the run has no ablation/without_b/
 
     def evaluated(self) -> list[Stage]:
         """The stages with an evaluation to show, in the run's order."""
@@ -131,10 +144,16 @@ def stages_of(layout: RunLayout) -> list[Stage]:
 
     An iteration's evaluation after SFT on B comes before its final one (after DPO) and is listed
     only where its eval.json exists: the loop writes it only with ``loop.eval_sft_on_b``, so a
-    missing one is a choice, not a stage still to come.
+    missing one is a choice, not a stage still to come. The "w/o B" ablation, evaluated after
+    iteration 1, is listed just before iteration 1's "w/o DPO" (or its final stage), as the
+    paper's ablation table orders them, and likewise only where its eval.json exists.
     """
     stages = [Stage("base", "base", layout.eval_base / "eval.json", None)]
+    without_b = layout.eval_without_b / "eval.json"
     for i in layout.iterations():
+        if i == 1 and without_b.exists():
+            stages.append(Stage("without_b", "iter_1 after DPO on P only (w/o B)", without_b,
+                                None, 1, without_b=True))
         sft = layout.eval_sft(i) / "eval.json"
         if i >= 1 and sft.exists():
             stages.append(Stage(f"iter_{i}_sft", f"iter_{i} after SFT on B (w/o DPO)", sft, None,
@@ -193,6 +212,14 @@ def load_run(root: Path) -> Run:
                 it.b_source = "search/trajectories.jsonl, search/dpo.jsonl"
         iterations.append(it)
     run.iterations = iterations
+    if layout.without_b.is_dir():
+        folder = layout.without_b
+        run.without_b = WithoutB(
+            folder,
+            _as(read_json(folder / "dpo_log.json"), list, folder / "dpo_log.json", root,
+                problems),
+            _as(read_json(folder / "preference.json"), dict, folder / "preference.json", root,
+                problems))
     return run
 
 

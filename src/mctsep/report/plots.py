@@ -106,9 +106,11 @@ def eval_figure(run: Run, stages: list[Stage]) -> Figure:
         _reward_panel(axes[0], x, overall, paper, split)
     _success_panel(axes[-2], x, overall, paper, split)
     _steps_panel(axes[-1], x, overall, paper)
-    # Three panels leave each stage a narrower column: shorter lines, smaller type.
-    labels = [_tick(s.label, 10 if reward else None) for s in stages]
-    small = {"fontsize": 8} if reward else {}
+    # Three panels, or more stages than four (the ablations' rows), leave each stage a narrower
+    # column: shorter lines, smaller type.
+    crowded = reward or len(stages) > 4
+    labels = [_tick(s.label, 10 if crowded else None) for s in stages]
+    small = {"fontsize": 8} if crowded else {}
     for ax in axes:
         ax.set_xticks(x, labels, **small)
         ax.set_xlim(-0.4, len(x) - 0.6)
@@ -237,7 +239,10 @@ def sft_plot(run: Run, out: Path) -> Plot:
 
 def dpo_plot(run: Run, out: Path) -> Plot:
     title = "DPO loss, reward margins and accuracies"
-    logs = [it for it in run.iterations if it.dpo_log]
+    # (label, colour, line style, log): the "w/o B" ablation's DPO dashed, in iteration 1's colour
+    logs = [(it.name, colour(it.index), "-", it.dpo_log) for it in run.iterations if it.dpo_log]
+    if run.without_b is not None and run.without_b.dpo_log:
+        logs.append(("w/o B", colour(1), "--", run.without_b.dpo_log))
     if not logs:
         return Plot("dpo", title, None, "No DPO log yet (iter_<i>/dpo_log.json): DPO plot "
                     "skipped.")
@@ -246,11 +251,11 @@ def dpo_plot(run: Run, out: Path) -> Plot:
               ("rewards/accuracies", "reward accuracy"))
     for ax, (key, name) in zip(axes, panels, strict=True):
         drawn = False
-        for it in logs:
-            steps, values = log_series(it.dpo_log, key)
+        for label, hue, style, log in logs:
+            steps, values = log_series(log, key)
             if values:
-                ax.plot(steps, values, "-", marker="." if len(steps) < 60 else None,
-                        color=colour(it.index), lw=1.8, label=it.name)
+                ax.plot(steps, values, style, marker="." if len(steps) < 60 else None,
+                        color=hue, lw=1.8, label=label)
                 drawn = True
         if not drawn:
             _empty(ax, f"no '{key}' in the logs")

@@ -1,0 +1,279 @@
+"""A committed reference run's adapters, evaluated beside the demo's own mini-iteration.
+
+Why: the demo proves every stage runs, but one small iteration on 2 searched tasks cannot show
+what MCTS-EP does; the reference runs (issue #19: ``results/<date>-<env>-reference/run``, an
+archive made by ``mctsep.archive``) can. Evaluating their adapters after expert SFT and after
+their last iteration on the demo's own tasks, with the demo's own evaluation, puts the measured
+effect in the demo's table within its time budget, each row labelled with where it came from:
+"this demo: ..." or "reference run (results/...): ...".
+
+Only the two adapters are unpacked (a few megabytes of a run that also holds trees and rows),
+into ``<demo>/reference/<name>/iter_<i>/adapter`` (a ``RunLayout``, so the run-summary code reads
+their evaluations as it reads any run's). A reference is used only where its adapters fit the
+demo: trained on the demo's environment (ALFWorld's also play the generated games: same engine,
+same prompts) in the same observation mode, on the same base model; otherwise the demo says in
+one line why it leaves it out.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from rich.table import Table
+
+from mctsep.archive import ADAPTER_FILE, MANIFEST, ArchiveError, is_archive, unpack
+from mctsep.config import RunConfig
+from mctsep.core.errors import UserError
+from mctsep.core.files import read_json
+from mctsep.core.layout import RunLayout
+
+if TYPE_CHECKING:  # the pipeline (and its training imports) loads only where a run does
+    from mctsep.pipeline import Pipeline
+
+Say = Callable[[str], None]
+
+LIVE = "this demo"  # how the table names the demo's own rows beside a reference run's
+FOLDER = "reference"  # <demo run>/reference/<name>/: the unpacked adapters and their evaluations
+CONFIG_FILE = "adapter_config.json"
+DEFAULT_MODEL = "SmolLM2-135M-Instruct"  # policy.model None: the embedded default
+# The environments whose adapters play an environment's games: its own first, then those on the
+# same engine with the same prompts (ALFWorld's real games train what the generated ones test).
+TRAINED_ON: dict[str, tuple[str, ...]] = {"generated": ("generated", "alfworld")}
+# Policy settings that shape the prompt an adapter was trained on: a reference played with
+# other ones is still evaluated (on the demo's settings, as its own rows are), with a note.
+PROMPT_FIELDS = ("list_candidates", "history_window", "history_tokens", "system_prompt")
+
+
+class ReferenceSkipped(Exception):
+    """A reference run whose adapters cannot stand beside the demo's; the message says why."""
+
+
+@dataclass(frozen=True)
+class Reference:
+    archive: Path  # the folder holding ARCHIVE.json
+    name: str  # how rows name it: results/<date>-<env>-reference
+    slug: str  # its folder under <demo>/reference/
+    env: str  # the environment it was trained on
+    played_on: str  # the demo's environment
+    iterations: tuple[int, ...]  # adapters to evaluate: 0 (expert SFT) and the last iteration's
+
+    @property
+    def label(self) -> str:
+        """Where a row came from, and on which games it was trained when not the demo's."""
+        trained = "" if self.env == self.played_on else f", trained on {self.env} games"
+        return f"reference run ({self.name}{trained})"
+
+    def folder(self, demo_root: Path) -> Path:
+        return Path(demo_root) / FOLDER / self.slug
+
+
+def trained_on(env: str) -> tuple[str, ...]:
+    return TRAINED_ON.get(env, (env,))
+
+
+def search_roots() -> list[Path]:
+    """Where committed results may lie: the repository around the working folder (the demo runs
+    from the checkout, ``./dev.sh demo``), then the checkout this package is installed from (an
+    editable install; a wheel's site-packages holds no results/)."""
+    roots: list[Path] = []
+    cwd = Path.cwd().resolve()
+    for folder in (cwd, *cwd.parents):
+        if (folder / "results").is_dir():
+            roots.append(folder)
+            break
+    checkout = Path(__file__).resolve().parents[2]  # src/mctsep/reference.py -> the checkout
+    if (checkout / "results").is_dir() and checkout not in roots:
+        roots.append(checkout)
+    return roots
+
+
+def find_archive(env: str, roots: Iterable[Path] | None = None) -> Path | None:
+    """The newest ``results/<date>-<source>-reference/run`` archive under ``roots`` for the
+    demo's environment ``env`` (its own environment's before another's; dates sort by name)."""
+    roots = search_roots() if roots is None else list(roots)
+    for source in trained_on(env):
+        found: dict[Path, Path] = {}
+        for root in roots:
+            for manifest in Path(root).glob(f"results/*-{source}-reference/run/{MANIFEST}"):
+                found.setdefault(manifest.parent.resolve(), manifest.parent)
+        if found:
+            return max(found.values(), key=lambda a: a.parent.name)
+    return None
+
+
+def archive_of(path: Path) -> Path:
+    """The archive ``--reference PATH`` names: the folder holding ARCHIVE.json, that file, or
+    the results folder whose ``run/`` holds it."""
+    path = Path(path)
+    for candidate in (path, path.parent if path.name == MANIFEST else None, path / "run"):
+        if candidate is not None and is_archive(candidate):
+            return candidate
+    raise ArchiveError(f"--reference {path}: not a reference run's archive (no {MANIFEST} in it "
+                       f"or in its run/): pass results/<date>-<env>-reference/run")
+
+
+def shown(archive: Path, roots: Sequence[Path] = ()) -> str:
+    """How rows name a reference: its results folder (``run/``'s parent), relative to the root
+    it was found under or the working folder where it lies within one."""
+    folder = archive.parent if archive.name == "run" else archive
+    for root in (*roots, Path.cwd()):
+        try:
+            return folder.resolve().relative_to(Path(root).resolve()).as_posix()
+        except ValueError:
+            continue
+    return str(folder)
+
+
+def _model_name(model: str | None) -> str:
+    """A base model as adapters and configs name it, comparable across machines: the folder's
+    (or hub id's) last part, case folded (the embedded default is converted into a folder named
+    smollm2-135m-instruct; PEFT records the path it was trained from)."""
+    return Path(str(model or DEFAULT_MODEL).rstrip("/")).name.casefold()
+
+
+def _adapters(files: dict[str, Any]) -> list[int]:
+    """The iterations whose whole adapter (weights and config) the archive holds."""
+    found = []
+    for rel in files:
+        parts = rel.split("/")
+        if len(parts) == 3 and parts[1:] == ["adapter", ADAPTER_FILE]:
+            suffix = parts[0].removeprefix("iter_")
+            if suffix.isdigit() and f"iter_{suffix}/adapter/{CONFIG_FILE}" in files:
+                found.append(int(suffix))
+    return sorted(found)
+
+
+def open_reference(archive: Path, cfg: RunConfig, name: str, say: Say | None = None) -> Reference:
+    """The reference run in ``archive`` as the demo ``cfg`` will evaluate it; raises
+    ReferenceSkipped naming why its adapters do not fit (environment, mode, base model, none
+    trained yet). Reads only the manifest, config.yaml and the adapters' configs."""
+    from mctsep.envs import registry
+    from mctsep.pipeline import load_config
+
+    try:
+        files: dict[str, Any] = read_json(archive / MANIFEST, dict)["files"]
+        ref = load_config(archive)
+    except (UserError, OSError, KeyError, TypeError) as exc:
+        raise ReferenceSkipped(f"reference run {name} left out: its archive does not read "
+                               f"({exc})") from exc
+    env, demo_env = ref.env.name, cfg.env.name
+    if env not in trained_on(demo_env):
+        raise ReferenceSkipped(f"reference run {name} left out: trained on {env}, the demo "
+                               f"plays {demo_env}")
+    try:
+        modes = registry.get(env).mode(ref.env.mode), registry.get(demo_env).mode(cfg.env.mode)
+    except UserError as exc:
+        raise ReferenceSkipped(f"reference run {name} left out: {exc}") from exc
+    if modes[0] != modes[1]:
+        raise ReferenceSkipped(f"reference run {name} left out: trained on {modes[0]} "
+                               f"observations, the demo plays {modes[1]} ones")
+    trained = _adapters(files)
+    if 0 not in trained:
+        raise ReferenceSkipped(f"reference run {name} left out: its archive holds no adapter "
+                               "after expert SFT (iter_0/adapter) yet")
+    iterations = (0, trained[-1]) if trained[-1] > 0 else (0,)
+    demo_model = cfg.policy.model or DEFAULT_MODEL
+    if ref.policy.backend != cfg.policy.backend:
+        raise ReferenceSkipped(f"reference run {name} left out: trained on the "
+                               f"{ref.policy.backend} backend, the demo runs {cfg.policy.backend}")
+    for i in iterations:
+        stored = archive / files[f"iter_{i}/adapter/{CONFIG_FILE}"]["stored"]
+        try:
+            base = read_json(stored, dict).get("base_model_name_or_path")
+        except (UserError, OSError) as exc:  # damaged, or missing from an incomplete checkout
+            raise ReferenceSkipped(f"reference run {name} left out: {exc}") from exc
+        base = base or ref.policy.model or DEFAULT_MODEL
+        if _model_name(base) != _model_name(demo_model):
+            raise ReferenceSkipped(f"reference run {name} left out: its adapters were trained on "
+                                   f"{base}, the demo runs {demo_model}")
+    if say is not None:
+        mine, theirs = cfg.policy.model_dump(), ref.policy.model_dump()
+        for key in PROMPT_FIELDS:
+            if mine[key] != theirs[key]:
+                say(f"note: reference run {name} was trained with policy.{key}={theirs[key]!r}; "
+                    f"the demo plays it with {mine[key]!r}, as its own stages")
+    slug = archive.parent.name if archive.name == "run" else archive.name
+    return Reference(archive, name, slug, env, demo_env, iterations)
+
+
+def plan_reference(cfg: RunConfig, explicit: Path | None = None, say: Say = print,
+                   roots: Sequence[Path] | None = None) -> Reference | None:
+    """The reference run the demo ``cfg`` evaluates beside its own stages (``explicit``:
+    ``--reference PATH``; default: the newest committed one), or None with one line saying why
+    there is none. Cheap (no model, no episode), so the demo says it before its long stages."""
+    roots = search_roots() if roots is None else list(roots)
+    if explicit is not None:
+        archive = archive_of(explicit)
+    else:
+        found = find_archive(cfg.env.name, roots)
+        if found is None:
+            where = " or ".join(f"results/<date>-{e}-reference/run" for e in trained_on(
+                cfg.env.name))
+            say(f"no reference run is committed yet ({where}): the table shows this demo's "
+                "stages only")
+            return None
+        archive = found
+    name = shown(archive, roots)
+    try:
+        ref = open_reference(archive, cfg, name, say)
+    except ReferenceSkipped as exc:
+        say(str(exc))
+        return None
+    final = f" and after iteration {ref.iterations[-1]}" if len(ref.iterations) > 1 else ""
+    say(f"{ref.label}: its adapters after expert SFT{final} are evaluated on the same tasks "
+        "after this demo's own stages")
+    return ref
+
+
+def unpack_adapter(archive: Path, i: int, dest: Path) -> Path:
+    """Iteration ``i``'s adapter from ``archive`` into folder ``dest``, whole or not at all: it
+    is unpacked into a hidden ``.<name>.pending`` beside ``dest`` and renamed into place last,
+    so an existing ``dest`` is complete (a killed demo unpacks again, never evaluates half)."""
+    if dest.is_dir():
+        return dest
+    pending = dest.with_name(f".{dest.name}.pending")
+    shutil.rmtree(pending, ignore_errors=True)
+    rel = f"iter_{i}/adapter"
+    unpack(archive, pending, only=rel)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    (pending / rel).rename(dest)
+    shutil.rmtree(pending)
+    return dest
+
+
+def stage_name(i: int) -> str:
+    """An adapter as the run summary names it (after expert SFT, after MCTS-EP iteration i)."""
+    return "after expert SFT" if i == 0 else f"after MCTS-EP iteration {i}"
+
+
+def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
+    """Unpack ``ref``'s adapters into the demo's folder and evaluate each with the demo's own
+    ``Pipeline.evaluate`` (same tasks, same cap, same policy settings; a finished evaluation is
+    skipped on resume), as timed stages. Returns the reference's folder, a RunLayout."""
+    layout = RunLayout(ref.folder(pipeline.layout.root))
+    for i in ref.iterations:
+        what = f"{ref.label}: {stage_name(i)}"
+        adapter = unpack_adapter(ref.archive, i, layout.adapter(i))
+        pipeline.stage(f"eval: {what}", pipeline.evaluate, adapter, layout.eval(i), what)
+    return layout.root
+
+
+def with_reference_rows(live: Table, label: str, reference: Table) -> Table:
+    """The demo's table: its own rows as "this demo: ...", then the reference run's as
+    "<label>: ...". Both tables come from the same run-summary code, so a cell is taken by its
+    column's header ("-" where the reference's table has no such column)."""
+    table = Table(title=live.title)
+    headers = [str(c.header) for c in live.columns]
+    for column in live.columns:
+        table.add_column(column.header, justify=column.justify)
+    for source, rows in ((LIVE, live), (label, reference)):
+        cells = {str(c.header): [str(v) for v in c.cells] for c in rows.columns}
+        for r in range(rows.row_count):
+            row = [cells[h][r] if h in cells else "-" for h in headers]
+            row[0] = f"{source}: {row[0]}"
+            table.add_row(*row)
+    return table
