@@ -41,6 +41,7 @@ loop:
   eval_limit: 200
   eval_sample: first
   eval_sft_on_b: true
+  eval_text_proposals: 1 # evaluation acts greedily: the greedy query (and the instruction)
   eval_without_b: true   # the paper's "w/o B": DPO on iteration 1's P from expert SFT
   heldout_fraction: 0.34
 parallel:

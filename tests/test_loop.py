@@ -124,3 +124,31 @@ def test_each_iteration_searches_tasks_no_earlier_one_did(tmp_path: Path) -> Non
     anew = Pipeline(cfg.model_copy(update={"loop": loop.model_copy(
         update={"unseen_search_tasks": False})}), tmp_path / "old")
     assert anew.search_tasks(2) == pipeline.sample(everything, 4, "s2")
+
+
+def test_evaluations_write_loop_eval_text_proposals_queries(tmp_path: Path, monkeypatch) -> None:
+    """The evaluations' policy gets loop.eval_text_proposals (the search keeps
+    policy.text_proposals), and eval.json records the number used."""
+    import mctsep.policy.factory as factory
+
+    built: list[PolicyConfig] = []
+
+    def capture(config: PolicyConfig) -> PlanGuide:
+        built.append(config)
+        return PlanGuide({})  # no plan: every episode plays its first candidate to the cap
+
+    monkeypatch.setattr(factory, "make_policy", capture)
+    loop = LoopConfig(eval_split="test", eval_limit=1, eval_text_proposals=1)
+    cfg = RunConfig(env=EnvConfig(name="generated", max_steps=2), loop=loop,
+                    policy=PolicyConfig(text_proposals=3))
+    pipeline = Pipeline(cfg, tmp_path / "run")
+    pipeline.evaluate(None, tmp_path / "run" / "eval_base", "base model")
+    assert [c.text_proposals for c in built] == [1]
+    meta = json.loads((tmp_path / "run" / "eval_base" / "eval.json").read_text())["meta"]
+    assert meta["text_proposals"] == 1
+    pipeline._policy(None)  # what the search builds on: policy.text_proposals, unchanged
+    assert built[-1].text_proposals == 3
+    same = Pipeline(cfg.model_copy(update={"loop": loop.model_copy(
+        update={"eval_text_proposals": None})}), tmp_path / "other")
+    same.evaluate(None, tmp_path / "other" / "eval_base", "base model")
+    assert built[-1].text_proposals == 3

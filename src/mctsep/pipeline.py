@@ -322,13 +322,16 @@ class Pipeline:
 
             return json.loads((out / "eval.json").read_text())
         tasks = self.eval_tasks()
-        policy = self._policy(adapter)
+        policy = self._policy(adapter, proposals=self.cfg.loop.eval_text_proposals)
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
         spec = registry.get(self.cfg.env.name)
         meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
                 "adapter": str(adapter) if adapter else None, "stage": label,
                 "env": self.cfg.env.name, "mode": spec.mode(self.cfg.env.mode),
-                "split": self.cfg.loop.eval_split, "metric": spec.metric}
+                "split": self.cfg.loop.eval_split, "metric": spec.metric,
+                "text_proposals": (self.cfg.policy.text_proposals
+                                   if self.cfg.loop.eval_text_proposals is None
+                                   else self.cfg.loop.eval_text_proposals)}
         report = evaluate(
             tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
             columns=spec.task_types,
@@ -378,12 +381,15 @@ class Pipeline:
 
         return [ProgressCallback(self.bars, label)] if self.bars else None
 
-    def _policy(self, adapter: Path | None):
+    def _policy(self, adapter: Path | None, proposals: int | None = None):
+        """The acting policy on ``adapter``; ``proposals`` overrides policy.text_proposals."""
         from mctsep.policy.factory import make_policy
 
         if self.policy_factory is not None:
             return self.policy_factory(adapter)
-        update = {"adapter": str(adapter) if adapter else None}
+        update: dict[str, Any] = {"adapter": str(adapter) if adapter else None}
+        if proposals is not None:
+            update["text_proposals"] = proposals
         return make_policy(self.cfg.policy.model_copy(update=update))
 
 

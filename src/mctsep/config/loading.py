@@ -47,6 +47,7 @@ INTRODUCED: dict[str, Any] = {
     "train.vision_sft": True,
     "train.vision_dpo": False,
     "loop.eval_without_b": False,
+    "loop.eval_text_proposals": None,
 }
 
 

@@ -91,8 +91,9 @@ def train_preset(name: str, **overrides: Any) -> TrainConfig:
 def demo_config(env: str) -> RunConfig:
     """Sized to finish within 10 minutes on a 2-core CPU with SmolLM2-135M (WebShop: 15): 6
     evaluation tasks (one per type) capped at 15 steps, 16 expert walkthroughs (one {"messages"}
-    row each, as configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations
-    on 2 tasks (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference
+    row each, as configs/alfworld_cpu.yaml trains), MCTS with the paper's budget (width 3,
+    3 simulations, lookahead 10) on 3 tasks (8 moves, flattened priors), one epoch per training
+    stage. Inference
     in the dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16
     kernels). It proves every stage runs; the effect is measured by the reference runs."""
     from mctsep.envs import registry
@@ -110,13 +111,15 @@ def demo_config(env: str) -> RunConfig:
         env=EnvConfig(name=env, max_steps=15),
         policy=PolicyConfig(list_candidates=False,
                             **({"max_new_tokens": 32, "text_proposals": 1} if shop else {})),
-        search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
+        # the paper's lookahead of 10: a rollout of 5 from a model that imitated 16 walkthroughs
+        # rarely reaches even the partial reward (the target object held), so P came out empty
+        search=search_preset("paper", max_moves=8, prior_temperature=10.0),
         # one epoch of batches of 4 rows: 4 optimizer steps on the expert rows
         train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
                            max_length=4096 if shop else 2048),
         loop=LoopConfig(
             iterations=1, expert_split=spec.train_split, expert_tasks=16,
-            search_split=spec.train_split, search_tasks=2, eval_split=spec.eval_split,
+            search_split=spec.train_split, search_tasks=3, eval_split=spec.eval_split,
             eval_limit=3 if shop else 6, eval_sample="stratified",
         ),
     )

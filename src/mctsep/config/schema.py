@@ -297,6 +297,11 @@ class LoopConfig(Section):
     eval_without_b: bool = Field(False, description=(
         "After iteration 1, also train DPO on its P from the expert-SFT adapter, no SFT on B, "
         "and evaluate it (ablation/without_b): the paper's 'w/o B' ablation from the same data."))
+    eval_text_proposals: int | None = Field(None, ge=0, description=(
+        "policy.text_proposals in the evaluations (None: the same as search). Evaluation acts "
+        "greedily, so 1 (the greedy query beside the environment's own) is what a single "
+        "attempt needs; the search keeps its samples to widen the tree. WebShop's queries cost "
+        "~70 ms a token on a 2-core CPU, most of an evaluation's time."))
     heldout_fraction: float = Field(0.2, ge=0, lt=1, description=(
         "Share of P's tasks kept out of DPO, to measure held-out preference accuracy."))
     seed: int = 0
