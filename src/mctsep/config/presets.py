@@ -91,17 +91,18 @@ def train_preset(name: str, **overrides: Any) -> TrainConfig:
 def demo_config(env: str) -> RunConfig:
     """Sized to finish within 10 minutes on a 2-core CPU with SmolLM2-135M (WebShop: 15): 6
     evaluation tasks (one per type) capped at 15 steps, 16 expert walkthroughs (one {"messages"}
-    row each, as configs/alfworld_cpu.yaml trains), MCTS with the paper's budget (width 3,
-    3 simulations, lookahead 10) on 3 tasks (8 moves, flattened priors), one epoch per training
-    stage. Inference
+    row each, as configs/alfworld_cpu.yaml trains), MCTS with the paper's width and simulations
+    on 2 tasks (lookahead 5, 8 moves, flattened priors), one epoch per training stage. Inference
     in the dtype the machine runs fastest (``dtype: auto``: bfloat16 only on a CPU with bf16
     kernels). It proves every stage runs; the effect is measured by the reference runs."""
     from mctsep.envs import registry
 
     spec = registry.get(env)
     # Expert SFT is compute-bound (forward + backward of every row: ~6 s per 600-token row on
-    # 2 cores), so the walkthroughs set the demo's time: 16 rows, 4 optimizer steps (on the
-    # generated games 64 took 6.7 of 12.8 minutes, 32 took 3.4 of 11.5). WebShop's rows are
+    # 2 cores), so the walkthroughs set the demo's time: 16 rows (on the generated games 64 took
+    # 6.7 of 12.8 minutes, 32 took 3.4 of 11.5), one optimizer step per row, as many steps as
+    # 64 rows in batches of 4 gave, for the same cost (4 steps left the search's rollouts
+    # opening and closing one drawer, and B and P empty). WebShop's rows are
     # ~3x longer (a results page lists ten titles and prices), so its demo keeps rows up to
     # 4,096 tokens; its time goes to generated queries (~70 ms a token), so it
     # writes one query per search page (the greedy one; the instruction is the other
@@ -111,15 +112,13 @@ def demo_config(env: str) -> RunConfig:
         env=EnvConfig(name=env, max_steps=15),
         policy=PolicyConfig(list_candidates=False,
                             **({"max_new_tokens": 32, "text_proposals": 1} if shop else {})),
-        # the paper's lookahead of 10: a rollout of 5 from a model that imitated 16 walkthroughs
-        # rarely reaches even the partial reward (the target object held), so P came out empty
-        search=search_preset("paper", max_moves=8, prior_temperature=10.0),
-        # one epoch of batches of 4 rows: 4 optimizer steps on the expert rows
-        train=train_preset("cpu", max_steps=None, grad_accum=4, learning_rate=4e-4,
+        search=search_preset("paper", max_moves=8, max_depth=5, prior_temperature=10.0),
+        # one epoch, one row per optimizer step: 16 steps on the expert rows
+        train=train_preset("cpu", max_steps=None, grad_accum=1, learning_rate=4e-4,
                            max_length=4096 if shop else 2048),
         loop=LoopConfig(
             iterations=1, expert_split=spec.train_split, expert_tasks=16,
-            search_split=spec.train_split, search_tasks=3, eval_split=spec.eval_split,
+            search_split=spec.train_split, search_tasks=2, eval_split=spec.eval_split,
             eval_limit=3 if shop else 6, eval_sample="stratified",
         ),
     )
