@@ -154,3 +154,17 @@ def test_default_gguf_is_found_without_importing_the_package():
     path = loading.default_gguf()
     assert path.name == loading.GGUF_FILE and path.stat().st_size > 10**7
     assert loading.GGUF_PACKAGE not in sys.modules
+
+
+def test_model_identity_ignores_where_the_gguf_was_converted_from(tmp_path, model_dir):
+    """Two checkouts convert the same wheel from different paths: the same weights, the same
+    identity (a run resumed from its archive on a fresh clone elsewhere must be accepted)."""
+    import shutil
+
+    here, there = tmp_path / "here", tmp_path / "there"
+    for folder, source in ((here, "/work/main/.venv"), (there, "/tmp/fresh/.venv")):
+        shutil.copytree(model_dir, folder)
+        (folder / loading._MARKER).write_text(json.dumps({"source": f"{source}/x.gguf"}))
+    assert loading.folder_identity(here) == loading.folder_identity(there)
+    (there / "config.json").write_text((there / "config.json").read_text() + " ")
+    assert loading.folder_identity(here) != loading.folder_identity(there)  # contents still count

@@ -180,7 +180,9 @@ def folder_identity(path: Path, names: tuple[str, ...] | None = None) -> str:
     """A digest of a model or adapter folder that is the same on every machine holding it.
 
     Small files are hashed whole; large weight files by name and size (reading 16 GB of an 8B
-    model on every command would cost minutes). Hidden files and logs are left out.
+    model on every command would cost minutes). Hidden files, logs and the conversion marker are
+    left out: the marker names the GGUF file's path, which differs between checkouts, and a run
+    resumed from its archive on a fresh clone elsewhere must find the same weights.
     """
     import hashlib
 
@@ -188,7 +190,7 @@ def folder_identity(path: Path, names: tuple[str, ...] | None = None) -> str:
     files = sorted(
         f for f in path.iterdir()
         if f.is_file() and not f.name.startswith(".") and (names is None or f.name in names)
-        and f.name != "training_log.json"
+        and f.name not in ("training_log.json", _MARKER)
     )
     for f in files:
         size = f.stat().st_size
