@@ -28,6 +28,18 @@ def _one_thread():
     torch.set_num_threads(threads)
 
 
+@pytest.fixture(autouse=True)
+def _float32_on_every_cpu(monkeypatch):
+    """``dtype: auto`` infers in bfloat16 on a CPU with bf16 kernels (AVX512-BF16 / AMX), which
+    the machines these tests run on sometimes have: in-process tests see a CPU without them, so
+    they run float32 everywhere and compare within float32 tolerances. The machine's own flags
+    are hidden; flags passed explicitly still count (tests/core/test_machine.py)."""
+    from mctsep.core import machine
+
+    monkeypatch.setattr(machine, "cpu_has_fast_bf16",
+                        lambda flags=None: flags is not None and bool(machine.bf16_kernels(flags)))
+
+
 @pytest.fixture(scope="session")
 def alfworld_data() -> Path:
     raw = os.environ.get("ALFWORLD_DATA")

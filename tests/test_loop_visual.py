@@ -96,8 +96,8 @@ def test_mctsep_run_on_babyai_visual_with_the_tiny_vlm(tiny_vlm: Path, tmp_path:
     adapters: list[Path | None] = []
     build = Pipeline._policy
 
-    def steered(self: Pipeline, adapter: Path | None) -> Steered:
-        policy = build(self, adapter)  # the factory's VLMPolicy with the stage's adapter
+    def steered(self: Pipeline, adapter: Path | None, proposals: int | None = None) -> Steered:
+        policy = build(self, adapter, proposals)  # the factory's VLMPolicy, the stage's adapter
         assert isinstance(policy, VLMPolicy)
         adapters.append(adapter)
         return Steered(policy, plans)
