@@ -11,7 +11,9 @@ env:
   max_steps: 30          # as configs/alfworld_cpu.yaml: the paper does not state its cap
 policy:
   list_candidates: false # a whole trajectory is one {"messages"} SFT row (configs/alfworld_cpu.yaml)
-  dtype: auto
+  # float32, not auto: a run that spans sessions meets machines with and without bf16 kernels,
+  # and auto would evaluate some of its episodes in bfloat16 and others in float32
+  dtype: float32
 search:
   simulations: 3         # the paper's budget ...
   max_depth: 10

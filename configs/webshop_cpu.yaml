@@ -10,7 +10,9 @@ policy:
   # Successive prompts extend each other, so a whole trajectory is one {"messages"} SFT row;
   # clicks are still chosen among the page's actions by prior.
   list_candidates: false
-  dtype: auto
+  # float32, not auto: a run that spans sessions meets machines with and without bf16 kernels,
+  # and auto would evaluate some of its episodes in bfloat16 and others in float32
+  dtype: float32
   text_proposals: 3      # search page: the instruction + the greedy query + 2 sampled ones
   max_new_tokens: 64     # a query that copies the instruction runs to ~50 tokens
 search:

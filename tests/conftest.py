@@ -18,6 +18,12 @@ from transformers import PreTrainedTokenizerFast
 
 from tests.policy.helpers import CHATML, CORPUS, tiny_llama
 
+# dtype 'auto' infers in bfloat16 on a CPU with bf16 kernels (AVX512-BF16 / AMX), which the
+# machines these tests run on sometimes have: every test process, and every process it starts
+# (Ray workers, CLI subprocesses), sees a CPU without them, so that results compare within
+# float32 tolerances everywhere (core/machine.py's override; test_machine passes flags itself).
+os.environ["MCTSEP_CPU_BF16"] = "0"
+
 
 @pytest.fixture(autouse=True, scope="module")
 def _one_thread():
@@ -26,18 +32,6 @@ def _one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
-
-
-@pytest.fixture(autouse=True)
-def _float32_on_every_cpu(monkeypatch):
-    """``dtype: auto`` infers in bfloat16 on a CPU with bf16 kernels (AVX512-BF16 / AMX), which
-    the machines these tests run on sometimes have: in-process tests see a CPU without them, so
-    they run float32 everywhere and compare within float32 tolerances. The machine's own flags
-    are hidden; flags passed explicitly still count (tests/core/test_machine.py)."""
-    from mctsep.core import machine
-
-    monkeypatch.setattr(machine, "cpu_has_fast_bf16",
-                        lambda flags=None: flags is not None and bool(machine.bf16_kernels(flags)))
 
 
 @pytest.fixture(scope="session")

@@ -66,3 +66,15 @@ def test_auto_dtype_follows_the_kernels_for_inference_only(monkeypatch, fast: bo
     assert loading.resolve_dtype("auto", cpu, inference=False) == torch.float32
     assert loading.resolve_dtype("bfloat16", cpu) == torch.bfloat16
     assert loading.resolve_dtype("float32", cpu) == torch.float32
+
+
+def test_the_override_wins_over_the_flags_read_but_not_over_flags_passed(cpuinfo, monkeypatch):
+    cpuinfo(CPUINFO)  # amx_bf16
+    monkeypatch.setenv(machine.OVERRIDE, "0")
+    assert not machine.cpu_has_fast_bf16()
+    assert machine.cpu_has_fast_bf16(frozenset({"amx_bf16"}))
+    monkeypatch.setenv(machine.OVERRIDE, "1")
+    cpuinfo(CPUINFO.replace(" avx512f amx_tile amx_bf16", ""))
+    assert machine.cpu_has_fast_bf16()
+    monkeypatch.setenv(machine.OVERRIDE, "")  # anything else: the flags decide
+    assert not machine.cpu_has_fast_bf16()

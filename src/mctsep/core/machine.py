@@ -49,7 +49,16 @@ def bf16_kernels(flags: frozenset[str] | None = None) -> list[str]:
     return [flag for flag in BF16_FLAGS if flag in flags]
 
 
+# "0" or "1" overrides what the CPU's flags say (flags passed explicitly still count): "0" times
+# the float32 path a CPU without bf16 kernels takes, on one that has them; the test suite sets
+# "0" so that its processes (Ray workers and CLI subprocesses included) compare within float32
+# tolerances on every machine.
+OVERRIDE = "MCTSEP_CPU_BF16"
+
+
 def cpu_has_fast_bf16(flags: frozenset[str] | None = None) -> bool:
+    if flags is None and (forced := os.environ.get(OVERRIDE)) in ("0", "1"):
+        return forced == "1"
     return bool(bf16_kernels(flags))
 
 
