@@ -103,8 +103,9 @@ def demo_config(env: str) -> RunConfig:
     # 6.7 of 12.8 minutes, 32 took 3.4 of 11.5), one optimizer step per row, as many steps as
     # 64 rows in batches of 4 gave, for the same cost (4 steps left the search's rollouts
     # opening and closing one drawer, and B and P empty). WebShop's rows are
-    # ~3x longer (a results page lists ten titles and prices), so its demo keeps rows up to
-    # 4,096 tokens; its time goes to generated queries (~70 ms a token), so it
+    # ~3x longer (a results page lists ten titles and prices: ~26 s per row in float32), so its
+    # demo imitates 12 (16 took 15:01 in all with float32 inference) and keeps rows up to 4,096
+    # tokens; its time goes to generated queries (~70 ms a token), so it
     # writes one query per search page (the greedy one; the instruction is the other
     # candidate), caps it at 32 tokens (an instruction is ~20) and evaluates 3 goals.
     shop = spec.metric == "reward"
@@ -117,7 +118,7 @@ def demo_config(env: str) -> RunConfig:
         train=train_preset("cpu", max_steps=None, grad_accum=1, learning_rate=4e-4,
                            max_length=4096 if shop else 2048),
         loop=LoopConfig(
-            iterations=1, expert_split=spec.train_split, expert_tasks=16,
+            iterations=1, expert_split=spec.train_split, expert_tasks=12 if shop else 16,
             search_split=spec.train_split, search_tasks=2, eval_split=spec.eval_split,
             eval_limit=3 if shop else 6, eval_sample="stratified",
         ),
