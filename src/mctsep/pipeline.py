@@ -322,16 +322,16 @@ class Pipeline:
 
             return json.loads((out / "eval.json").read_text())
         tasks = self.eval_tasks()
-        policy = self._policy(adapter, proposals=self.cfg.loop.eval_text_proposals)
+        wanted = self.cfg.loop.eval_text_proposals
+        proposals = self.cfg.policy.text_proposals if wanted is None else wanted
+        policy = self._policy(adapter, proposals=proposals)
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
         spec = registry.get(self.cfg.env.name)
         meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
                 "adapter": str(adapter) if adapter else None, "stage": label,
                 "env": self.cfg.env.name, "mode": spec.mode(self.cfg.env.mode),
                 "split": self.cfg.loop.eval_split, "metric": spec.metric,
-                "text_proposals": (self.cfg.policy.text_proposals
-                                   if self.cfg.loop.eval_text_proposals is None
-                                   else self.cfg.loop.eval_text_proposals)}
+                "text_proposals": proposals}
         report = evaluate(
             tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
             columns=spec.task_types,
