@@ -1,8 +1,9 @@
 # A CPU-sized MCTS-EP run on WebShop's small set with SmolLM2-135M (issue #18's acceptance run):
 #   mctsep run --config configs/webshop_cpu.yaml --out runs/webshop_cpu
-# Stages: the base model, expert SFT on 200 train goals (the scripted shopper, docs/webshop.md),
+# Stages: expert SFT on 200 train goals (the scripted shopper, docs/webshop.md),
 # MCTS on 24 train goals, SFT on B (evaluated: the paper's "w/o DPO"), DPO on P (evaluated);
-# each evaluation on the first 200 test goals, one attempt each, as the paper (after IPR) does.
+# then the base model; each evaluation on the first 200 test goals, one attempt each, as the paper
+# (after IPR) does.
 env:
   name: webshop
   max_steps: 15          # WebShop's own episode cap
@@ -45,6 +46,9 @@ loop:
   eval_sft_on_b: true
   eval_text_proposals: 1 # evaluation acts greedily: the greedy query (and the instruction)
   eval_without_b: true   # the paper's "w/o B": DPO on iteration 1's P from expert SFT
+  # the base model loops search / back for all 15 steps (~1.6 min a goal, ~5 h for 200): its
+  # row comes last, so that imitation against MCTS-EP is measured first in a multi-session run
+  eval_base_last: true
   heldout_fraction: 0.34
 parallel:
   workers: 2

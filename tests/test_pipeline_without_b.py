@@ -48,6 +48,21 @@ def test_the_ablation_comes_after_iteration_1s_stages_only_when_asked(
     assert not set(ABLATION) & set(stage_names(cfg, tmp_path / "off", monkeypatch))  # default
 
 
+def test_the_base_evaluation_moves_after_every_other_stage_when_asked(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    cfg = with_loop(RunConfig(env=EnvConfig(name="generated"),
+                              loop=LoopConfig(iterations=2, eval_split="test")),
+                    eval_without_b=True)
+    first = stage_names(cfg, tmp_path / "first", monkeypatch)
+    last = stage_names(with_loop(cfg, eval_base_last=True), tmp_path / "last", monkeypatch)
+    assert first[1] == "eval: base model" and last[-1] == "eval: base model"
+    assert last == [n for n in first if n != "eval: base model"] + ["eval: base model"]
+    off = stage_names(with_loop(cfg, eval_base=False, eval_base_last=True), tmp_path / "off",
+                      monkeypatch)
+    assert "eval: base model" not in off
+
+
 @pytest.mark.slow
 def test_w_o_b_trains_iteration_1s_p_from_the_expert_adapter_and_is_skipped_on_resume(
     base_model: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,

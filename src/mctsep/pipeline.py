@@ -118,8 +118,8 @@ class Pipeline:
         # D_expert first, before the base evaluation: replaying walkthroughs takes seconds, and a
         # cap shorter than them is an error better met before anything expensive runs.
         self.stage("D_expert", self.expert_rows_file)
-        if loop.eval_base:
-            self.stage("eval: base model", self.evaluate, None, layout.eval_base, "base model")
+        if loop.eval_base and not loop.eval_base_last:
+            self.eval_base()
         self.stage("expert SFT", self.expert_sft)
         self.stage("eval: after expert SFT", self.evaluate, layout.adapter(0), layout.eval(0),
                    "after expert SFT")
@@ -136,6 +136,11 @@ class Pipeline:
                 self.stage("ablation w/o B: DPO on P", self.dpo_without_b)
                 self.stage("ablation w/o B: eval", self.evaluate, layout.adapter_without_b,
                            layout.eval_without_b, "ablation w/o B")
+        if loop.eval_base and loop.eval_base_last:
+            self.eval_base()
+
+    def eval_base(self) -> None:
+        self.stage("eval: base model", self.evaluate, None, self.layout.eval_base, "base model")
 
     def stage(self, name: str, work: Callable[..., Any], *args: Any) -> None:
         """Run one stage (it skips itself when done), add its wall time to ``timings.json``

@@ -291,6 +291,10 @@ class LoopConfig(Section):
     eval_sample: Literal["first", "stratified"] = Field("first", description=(
         "'first': the split's first N in its order; 'stratified': N spread over task types."))
     eval_base: bool = Field(True, description="Also evaluate the untrained model.")
+    eval_base_last: bool = Field(False, description=(
+        "Evaluate the untrained model after every other stage, not first: in a run that spans "
+        "sessions, the comparisons it exists for (imitation against MCTS-EP) are measured before "
+        "the base row, which costs the most and is expected near zero."))
     eval_sft_on_b: bool = Field(False, description=(
         "Also evaluate each iteration after SFT on B, before DPO (iter_<i>/eval_sft): the "
         "paper's 'w/o DPO' ablation from the same data."))
