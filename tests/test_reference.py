@@ -9,6 +9,7 @@ import json
 import re
 import shutil
 from collections.abc import Sequence
+from html import escape
 from pathlib import Path
 
 import pytest
@@ -30,10 +31,16 @@ from mctsep.reference import (
     LIVE,
     archive_of,
     evaluate_reference,
+    label_of,
     plan_reference,
+    recorded_label,
+    row_label,
     search_roots,
+    stage_name,
     with_reference_rows,
 )
+from mctsep.report import build_report
+from mctsep.report.data import load_run
 from tests.report.runs import full_run
 from tests.train.conftest import tiny_config
 
@@ -152,6 +159,12 @@ def test_the_demo_finds_unpacks_evaluates_and_labels_the_reference(
     assert got[2]["success"] == "0.83"  # the demo's own cells unchanged
     assert got[3]["tasks"] == "2" and got[4]["|B|"] == "-"  # searched by the reference, not here
 
+    # the report, drawn from the folder alone, names the rows as the printed table did
+    assert [r.label for r in load_run(demo).references] == [ref.label]
+    html = build_report(demo).read_text()
+    for row in got:
+        assert f">{escape(row['stage'])}</td>" in html
+
 
 def test_alfworld_adapters_play_generated_games_and_the_label_says_so(tmp_path: Path) -> None:
     smol = "/home/someone/.cache/mctsep/models/smollm2-135m-instruct"  # PEFT records the path
@@ -218,6 +231,39 @@ def test_without_a_reference_the_demo_says_so_once(tmp_path: Path,
     (tmp_path / "runs").mkdir()
     monkeypatch.chdir(tmp_path / "runs")
     assert search_roots()[0] == tmp_path.resolve()
+
+
+def test_one_function_names_every_stage_for_the_demos_table_and_the_report(
+    tmp_path: Path,
+) -> None:
+    """The run summary's stage names (run_cmd.stage_table, the report's Stage.summary) and a
+    reference's evaluations (meta.stage) come from reference.stage_name alone."""
+    root = full_run(tmp_path / "run", eval_sft=True, without_b=True)
+    names = ["base model", "after expert SFT", "after DPO on P only, iteration 1 (w/o B)",
+             "after SFT on B, iteration 1 (w/o DPO)", "after MCTS-EP iteration 1"]
+    stages = load_run(root).evaluated()
+    assert [stage_name(s.iteration, s.before_dpo, s.without_b) for s in stages] == names
+    assert [s.summary for s in stages] == names
+    assert [str(v) for v in stage_table(root).columns[0].cells] == names
+    assert not hasattr(run_cmd, "summary_label")  # folded into stage_name
+
+
+def test_the_label_the_demo_recorded_is_read_back_from_its_reference_folder() -> None:
+    elsewhere = label_of("/data/2026-12-21-alfworld-reference", "alfworld", "generated")
+    assert elsewhere == ("reference run (/data/2026-12-21-alfworld-reference, trained on "
+                         "alfworld games)")
+    said = [("after expert SFT", row_label(elsewhere, "after expert SFT"))]
+    assert recorded_label("2026-12-21-alfworld-reference", said, "generated") == elsewhere
+    # an unreadable or foreign meta.stage is passed over for the next stage's
+    said = [("after expert SFT", None), ("after expert SFT", "iter_0"),
+            ("after MCTS-EP iteration 3", ": after MCTS-EP iteration 3"), *said]
+    assert recorded_label("2026-12-21-alfworld-reference", said, "generated") == elsewhere
+    # files that do not say it: named as a committed reference, trained on its slug's games
+    slug = "2026-12-21-alfworld-reference"
+    assert recorded_label(slug, [], "generated") == label_of(f"results/{slug}", "alfworld",
+                                                             "generated")
+    assert recorded_label(slug, [], "alfworld") == f"reference run (results/{slug})"
+    assert recorded_label("mine", [], None) == "reference run (results/mine)"
 
 
 def test_reference_names_an_archive_three_ways(tmp_path: Path) -> None:

@@ -9,10 +9,11 @@ effect in the demo's table within its time budget, each row labelled with where 
 
 Only the two adapters are unpacked (a few megabytes of a run that also holds trees and rows),
 into ``<demo>/reference/<name>/iter_<i>/adapter`` (a ``RunLayout``, so the run-summary code reads
-their evaluations as it reads any run's). A reference is used only where its adapters fit the
-demo: trained on the demo's environment (ALFWorld's also play the generated games: same engine,
-same prompts) in the same observation mode, on the same base model; otherwise the demo says in
-one line why it leaves it out.
+their evaluations as it reads any run's, and ``mctsep report`` shows their rows beside the demo's,
+named by the functions here as the printed table names them). A reference is used only where
+its adapters fit the demo: trained on the demo's environment (ALFWorld's also play the generated
+games: same engine, same prompts) in the same observation mode, on the same base model;
+otherwise the demo says in one line why it leaves it out.
 """
 
 from __future__ import annotations
@@ -64,11 +65,56 @@ class Reference:
     @property
     def label(self) -> str:
         """Where a row came from, and on which games it was trained when not the demo's."""
-        trained = "" if self.env == self.played_on else f", trained on {self.env} games"
-        return f"reference run ({self.name}{trained})"
+        return label_of(self.name, self.env, self.played_on)
 
     def folder(self, demo_root: Path) -> Path:
         return Path(demo_root) / FOLDER / self.slug
+
+
+def label_of(name: str, env: str, played_on: str) -> str:
+    """How rows name a reference run ``name`` (its results folder) trained on ``env`` games and
+    played on the demo's ``played_on``: one function for the demo's table, the eval.json files
+    it writes (meta.stage) and the report, so a row is named alike wherever it is read."""
+    trained = "" if env == played_on else f", trained on {env} games"
+    return f"reference run ({name}{trained})"
+
+
+def stage_name(iteration: int | None, before_dpo: bool = False, without_b: bool = False) -> str:
+    """A stage as the run's summary names it: what the policy had been through. The one naming
+    of the demo's table, the report's and a reference's evaluations (an adapter after expert SFT
+    or after MCTS-EP iteration i), so "this demo: X" and "reference run (...): X" match."""
+    if iteration is None:
+        return "base model"
+    if iteration == 0:
+        return "after expert SFT"
+    if without_b:
+        return f"after DPO on P only, iteration {iteration} (w/o B)"
+    if before_dpo:
+        return f"after SFT on B, iteration {iteration} (w/o DPO)"
+    return f"after MCTS-EP iteration {iteration}"
+
+
+def row_label(source: str, stage: str) -> str:
+    """A row of the demo's table beside a reference: ``source`` (LIVE or a reference's label),
+    then the stage's name."""
+    return f"{source}: {stage}"
+
+
+def recorded_label(slug: str, said: Iterable[tuple[str, object]], played_on: str | None) -> str:
+    """The label the demo gave the reference it evaluated into ``<demo>/reference/<slug>/``,
+    for a report drawn later from the folder alone. ``said``: (``stage_name`` of a stage, the
+    ``meta.stage`` its eval.json recorded, ``row_label(label, stage_name)``), which holds the
+    label exactly, wherever the archive was found. Files that do not record it (none holds a
+    string ending in their stage's name) are named as a committed reference would be:
+    ``results/<slug>``, trained on the ``<date>-<env>-reference`` slug's environment."""
+    for stage, recorded in said:
+        suffix = row_label("", stage)
+        if isinstance(recorded, str) and recorded.endswith(suffix) and recorded != suffix:
+            return recorded.removesuffix(suffix)
+    env = slug.removesuffix("-reference").rpartition("-")[2] if slug.endswith("-reference") \
+        else None
+    demo_env = played_on or env or ""
+    return label_of(f"results/{slug}", env or demo_env, demo_env)
 
 
 def trained_on(env: str) -> tuple[str, ...]:
@@ -245,18 +291,13 @@ def unpack_adapter(archive: Path, i: int, dest: Path) -> Path:
     return dest
 
 
-def stage_name(i: int) -> str:
-    """An adapter as the run summary names it (after expert SFT, after MCTS-EP iteration i)."""
-    return "after expert SFT" if i == 0 else f"after MCTS-EP iteration {i}"
-
-
 def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     """Unpack ``ref``'s adapters into the demo's folder and evaluate each with the demo's own
     ``Pipeline.evaluate`` (same tasks, same cap, same policy settings; a finished evaluation is
     skipped on resume), as timed stages. Returns the reference's folder, a RunLayout."""
     layout = RunLayout(ref.folder(pipeline.layout.root))
     for i in ref.iterations:
-        what = f"{ref.label}: {stage_name(i)}"
+        what = row_label(ref.label, stage_name(i))  # eval.json's meta.stage
         adapter = unpack_adapter(ref.archive, i, layout.adapter(i))
         pipeline.stage(f"eval: {what}", pipeline.evaluate, adapter, layout.eval(i), what)
     return layout.root
@@ -274,6 +315,6 @@ def with_reference_rows(live: Table, label: str, reference: Table) -> Table:
         cells = {str(c.header): [str(v) for v in c.cells] for c in rows.columns}
         for r in range(rows.row_count):
             row = [cells[h][r] if h in cells else "-" for h in headers]
-            row[0] = f"{source}: {row[0]}"
+            row[0] = row_label(source, row[0])
             table.add_row(*row)
     return table

@@ -13,7 +13,7 @@ from mctsep.cli.app import main
 from mctsep.cli.run_cmd import stage_table, timings_table
 from mctsep.core.layout import RunLayout
 from mctsep.pipeline import add_time
-from tests.report.runs import full_run, shop_report, shop_run
+from tests.report.runs import full_run, reference_evals, shop_report, shop_run
 
 ALFWORLD_COLUMNS = ["stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)", "|B|",
                     "|P|", "held-out pref. acc."]
@@ -119,3 +119,15 @@ def test_without_the_ablations_files_there_is_no_w_o_b_row(tmp_path: Path) -> No
     root = full_run(tmp_path / "run", eval_sft=True, without_b=True)
     (root / "ablation/without_b/eval/eval.json").unlink()  # trained, not evaluated yet
     assert not any("w/o B" in r["stage"] for r in rows(stage_table(root)))
+
+
+def test_tables_of_a_demo_print_the_reference_runs_rows_as_the_demo_did(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = full_run(tmp_path / "demo")
+    reference_evals(root, slug="2026-12-20-alfworld-reference")
+    assert main(["report", str(root), "--tables"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"\| this demo: after MCTS-EP iteration 1 +\|", out)
+    reference = "reference run (results/2026-12-20-alfworld-reference)"
+    assert out.index("this demo: base model") < out.index(f"{reference}: after expert SFT")

@@ -19,6 +19,7 @@ from mctsep.core.layout import RunLayout
 from mctsep.envs.alfworld import PAPER_TASK_TYPES
 from mctsep.envs.registry import slug_of
 from mctsep.evaluate.play import Episode, summarise
+from mctsep.reference import FOLDER, label_of, row_label, stage_name
 from mctsep.search.mcts import MCTS
 from mctsep.search.tree import Tree
 from tests.search.fakes import TASK, FakeEnv, FakePolicy
@@ -168,6 +169,37 @@ def shop_run(root: Path, metric: str | None = "reward") -> Path:
     _json(layout.eval_sft(1) / "eval.json", shop_report("iter_1_sft", metric))
     _json(layout.eval(1) / "eval.json", shop_report("iter_1", metric))
     return root
+
+
+REFERENCE = "2026-12-20-alfworld-reference"  # a committed reference's results folder name
+# The reference's adapters as the demo evaluates them: after expert SFT and after its last
+# iteration, 10/18 -> 0.56 and 17/18 -> 0.94 on the demo's tasks.
+REFERENCE_WINS = {0: 10, 3: 17}
+
+
+def reference_evals(demo: Path, slug: str = REFERENCE, label: str | None = None,
+                    shop: bool = False, record: bool = True) -> Path:
+    """``<demo>/reference/<slug>/`` as ``reference.evaluate_reference`` leaves it: each adapter
+    unpacked into iter_<i>/adapter and evaluated into iter_<i>/eval/eval.json, whose meta.stage
+    is the row's label (``label``: how the demo named the reference, by default as a committed
+    one trained on the demo's games; ``record`` False: files that do not say it). ``shop``:
+    WebShop-like reports, as ``shop_run``'s. Returns the reference's folder."""
+    layout = RunLayout(demo / FOLDER / slug)
+    label = label or label_of(f"results/{slug}", "alfworld", "alfworld")
+    for i, wins in REFERENCE_WINS.items():
+        report = (shop_report("iter_0" if i == 0 else "iter_1") if shop else
+                  summarise(episodes(wins), {"model": "SmolLM2-135M-Instruct",
+                                             "split": "valid_seen", "max_steps": 50,
+                                             "attempts": 1}))
+        meta = {k: v for k, v in report["meta"].items() if k != "stage"}
+        meta["adapter"] = str(layout.adapter(i))
+        if record:
+            meta["stage"] = row_label(label, stage_name(i))
+        report["meta"] = meta
+        layout.adapter(i).mkdir(parents=True)
+        (layout.adapter(i) / "adapter_config.json").write_text("{}")
+        _json(layout.eval(i) / "eval.json", report)
+    return layout.root
 
 
 def _json(path: Path, data: Any) -> None:

@@ -8,8 +8,16 @@ from pathlib import Path
 import pytest
 
 from mctsep.evaluate.tables import metric_of
+from mctsep.reference import FOLDER
 from mctsep.report.data import load_run
-from tests.report.runs import eval_report, full_run, shop_report, shop_run
+from tests.report.runs import (
+    REFERENCE,
+    eval_report,
+    full_run,
+    reference_evals,
+    shop_report,
+    shop_run,
+)
 
 SFT_LABEL = "iter_1 after SFT on B (w/o DPO)"
 
@@ -110,3 +118,44 @@ def test_a_damaged_w_o_b_file_is_a_problem_line_not_an_exception(tmp_path: Path)
     assert run.problems == [
         "ablation/without_b/preference.json is a JSON list, expected a dict: ignored"]
     assert next(s for s in run.stages if s.without_b).report is not None
+
+
+# --- the reference runs a demo evaluated beside its own stages (<run>/reference/<slug>/) -------
+
+
+def test_a_demos_reference_runs_are_read_with_the_labels_its_table_gave_them(
+    tmp_path: Path,
+) -> None:
+    root = full_run(tmp_path / "run")
+    elsewhere = "reference run (/data/x-reference, trained on generated games)"  # --reference
+    reference_evals(root, "x-reference", label=elsewhere)
+    reference_evals(root)
+    (root / FOLDER / "stopped").mkdir()  # the demo was stopped before unpacking anything
+    (root / FOLDER / ".y.pending").mkdir()
+    run = load_run(root)
+    assert [s.name for s in run.stages] == ["base", "iter_0", "iter_1", "iter_2"]  # its own
+    assert [r.folder for r in run.references] == [f"{FOLDER}/{REFERENCE}",
+                                                  f"{FOLDER}/x-reference"]
+    committed, found = run.references
+    assert committed.label == f"reference run (results/{REFERENCE})"
+    assert found.label == elsewhere  # as its eval.json files recorded it, verbatim
+    assert [(s.name, s.summary) for s in committed.run.evaluated()] == [
+        ("iter_0", "after expert SFT"), ("iter_3", "after MCTS-EP iteration 3")]
+    assert committed.run.evaluated()[1].report["overall"]["successes"] == 17  # type: ignore[index]
+    assert run.problems == []
+
+
+def test_a_run_without_a_reference_folder_has_no_references(tmp_path: Path) -> None:
+    assert load_run(full_run(tmp_path / "run")).references == []
+
+
+def test_a_damaged_reference_eval_is_a_problem_line_of_the_demos(tmp_path: Path) -> None:
+    root = full_run(tmp_path / "run")
+    (reference_evals(root) / "iter_3/eval/eval.json").write_text("{\"overall\": ")
+    run = load_run(root)
+    assert len(run.problems) == 1
+    assert run.problems[0].startswith(f"{FOLDER}/{REFERENCE}: could not read "
+                                      "iter_3/eval/eval.json: ")
+    (ref,) = run.references
+    assert ref.label == f"reference run (results/{REFERENCE})"  # from iter_0's file
+    assert [s.name for s in ref.run.evaluated()] == ["iter_0"]

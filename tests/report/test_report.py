@@ -11,11 +11,21 @@ import typer
 from typer.testing import CliRunner
 
 from mctsep.cli.report_cmd import report
+from mctsep.cli.run_cmd import stage_table
 from mctsep.config import ConfigError
 from mctsep.envs.alfworld import PAPER_ROWS
+from mctsep.reference import FOLDER, LIVE, with_reference_rows
 from mctsep.report import build_report
+from mctsep.report.build import SECTIONS
 from mctsep.report.html import markdown_to_html
-from tests.report.runs import eval_report, full_run, shop_report, shop_run
+from tests.report.runs import (
+    REFERENCE,
+    eval_report,
+    full_run,
+    reference_evals,
+    shop_report,
+    shop_run,
+)
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -263,3 +273,89 @@ def test_the_w_o_b_ablation_is_reported_next_to_w_o_dpo(tmp_path: Path) -> None:
 
 def test_a_run_without_the_ablation_names_no_w_o_b(built_run: Path) -> None:
     assert "w/o B" not in html_of(built_run)
+
+
+# --- a demo's reference runs (<run>/reference/<slug>/), beside its own stages -----------------
+
+
+def table_of(html: str) -> tuple[list[str], list[list[str]]]:
+    """The header and the rows' cell texts of the first table in ``html``."""
+    head = re.findall(r"<th(?: [^>]*)?>(.*?)</th>", html.split("</thead>")[0])
+    body = html.split("<tbody>")[1].split("</tbody>")[0]
+    rows = re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S)
+    return head, [[re.sub(r"<.*?>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", r, re.S)]
+                  for r in rows]
+
+
+def beside(evaluation: str) -> str:
+    """The table of the demo beside its reference runs, in the evaluation section's html."""
+    return evaluation.split("<h3>This demo beside the reference")[1].split("<h3>")[0]
+
+
+@pytest.mark.parametrize("shop", [False, True], ids=["alfworld", "webshop"])
+def test_reference_rows_are_the_demos_printed_table(tmp_path: Path, shop: bool) -> None:
+    """The report's rows are the rows `mctsep demo` printed, labels and cells: the table drawn
+    by the demo's own code (run_cmd.stage_table, reference.with_reference_rows)."""
+    root = (shop_run if shop else full_run)(tmp_path / "run")
+    folder = reference_evals(root, shop=shop)
+    label = f"reference run (results/{REFERENCE})"
+    head, rows = table_of(beside(section(html_of(build_report(root).parent), "evaluation")))
+    printed = with_reference_rows(stage_table(root), label, stage_table(folder))
+    cells = {str(c.header): [str(v) for v in c.cells] for c in printed.columns}
+    assert head == [h for h in cells if h not in ("|B|", "|P|", "held-out pref. acc.")]
+    assert rows == [[cells[h][r] for h in head] for r in range(printed.row_count)]
+    own = ["base model", "after expert SFT",
+           *(["after SFT on B, iteration 1 (w/o DPO)"] if shop else []),  # shop_run's eval_sft
+           "after MCTS-EP iteration 1"]
+    assert [r[0] for r in rows] == [*(f"{LIVE}: {s}" for s in own),
+                                    f"{label}: after expert SFT",
+                                    f"{label}: after MCTS-EP iteration 3"]
+    assert ("reward x 100" in head) is shop
+
+
+def test_reference_stages_follow_the_runs_own_in_every_evaluation_table(tmp_path: Path) -> None:
+    root = full_run(tmp_path / "run")
+    reference_evals(root)
+    label = f"reference run (results/{REFERENCE})"
+    evaluation = section(html_of(build_report(root).parent), "evaluation")
+    stages = re.findall(r"<h3>(.*?)</h3>", evaluation)
+    assert stages == ["This demo beside the reference run", "base", "iter_0 (expert SFT)",
+                      "iter_1", f"{label}: after expert SFT", f"{label}: after MCTS-EP iteration 3",
+                      "Comparison with the paper (Tables 1-2)"]
+    final = evaluation.split(f"<h3>{label}: after MCTS-EP iteration 3</h3>")[1].split("<h3>")[0]
+    assert "<td>0.94</td>" in final  # 17/18: the reference's own numbers
+    assert f"{FOLDER}/{REFERENCE}/" in beside(evaluation)  # where its files are
+    comparison = evaluation.split("<h3>Comparison")[1]
+    assert comparison.index("mctsep iter_1</strong>") < comparison.index(
+        f"{label}: after expert SFT</strong>") < comparison.index(
+        f"{label}: after MCTS-EP iteration 3</strong>") < comparison.index(
+        PAPER_ROWS[0]["method"])
+    assert comparison.count("<tr class=\"ours\">") == 15  # (3 own + 2 reference stages) x 3
+    # what the report shows only of this run's own (the plot, the other sections) is unchanged
+    assert "reference run" not in html_of(root).split("<section id=\"evaluation\">")[0]
+    assert "reference run" not in html_of(root).split("<section id=\"data\">")[1]
+
+
+def normalised(html: str) -> str:
+    return re.sub(r"generated \d{4}-\d\d-\d\d \d\d:\d\d UTC", "generated -", html)
+
+
+def test_a_run_without_reference_rows_reports_as_before(tmp_path: Path, built_run: Path) -> None:
+    """No reference/ (a training run's, a demo's without one), or one with nothing evaluated
+    yet: the report is the one drawn before the demo evaluated references."""
+    html = html_of(built_run)
+    assert "reference run" not in html and f"{LIVE}:" not in html and "beside" not in html
+    root = full_run(tmp_path / "run")
+    before = normalised(html_of(build_report(root).parent))
+    (root / FOLDER / "stopped" / "iter_0" / "adapter").mkdir(parents=True)  # unpacked only
+    (root / FOLDER / "empty").mkdir()
+    assert normalised(html_of(build_report(root).parent)) == before
+    reference_evals(root)  # and once evaluated, only the evaluation section changes
+    after = normalised(html_of(build_report(root).parent))
+    for key, _ in SECTIONS:
+        if key != "evaluation":
+            assert section(after, key) == section(before, key), key
+    for stage in ("base", "iter_0 (expert SFT)", "iter_1"):
+        table = f"<h3>{stage}</h3>"
+        assert section(after, "evaluation").split(table)[1].split("<h3>")[0] == \
+            section(before, "evaluation").split(table)[1].split("<h3>")[0]

@@ -19,10 +19,14 @@ def report(
     if tables:
         from mctsep.cli.run_cmd import stage_table, timings_table
         from mctsep.cli.tables import print_table
-        from mctsep.report.data import check_run_dir
+        from mctsep.reference import with_reference_rows
+        from mctsep.report.data import check_run_dir, load_run
 
         check_run_dir(run)
-        print_table(console, stage_table(run))
+        table = stage_table(run)
+        for ref in load_run(run).references[:1]:  # a demo evaluates one reference run
+            table = with_reference_rows(table, ref.label, stage_table(ref.run.root))
+        print_table(console, table)
         print_table(console, timings_table(run))
         return
     from mctsep.report import build_report

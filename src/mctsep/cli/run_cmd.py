@@ -157,7 +157,7 @@ def stage_table(root: Path) -> Table:
         o = stage.report["overall"]
         won = o.get("steps_successes")
         table.add_row(
-            summary_label(stage), str(o["tasks"]),
+            stage.summary, str(o["tasks"]),
             *((reward_cell(o), reward_ci_cell(o)) if reward else ()),
             f"{o['success_rate']:.2f}", success_ci_cell(o), f"{o['steps_all']:.1f}",
             "-" if won is None else f"{won:.1f}", *_search_cells(run, stage),
@@ -178,19 +178,6 @@ def timings_table(root: Path) -> Table:
     for stage, seconds in timings.items():
         table.add_row(stage, f"{seconds / 60:.1f}")
     return table
-
-
-def summary_label(stage: Stage) -> str:
-    """A stage as the run's summary names it: what the policy had been through."""
-    if stage.iteration is None:
-        return "base model"
-    if stage.iteration == 0:
-        return "after expert SFT"
-    if stage.without_b:
-        return f"after DPO on P only, iteration {stage.iteration} (w/o B)"
-    if stage.before_dpo:
-        return f"after SFT on B, iteration {stage.iteration} (w/o DPO)"
-    return f"after MCTS-EP iteration {stage.iteration}"
 
 
 def _search_cells(run: Run, stage: Stage) -> tuple[str, str, str]:

@@ -15,8 +15,15 @@ from typing import Any
 
 from mctsep import __version__
 from mctsep.core.atomic import atomic_open
-from mctsep.evaluate.tables import comparison_table, markdown_table
-from mctsep.report.data import Iteration, Run, Stage, load_run
+from mctsep.evaluate.tables import (
+    comparison_table,
+    markdown_table,
+    reward_cell,
+    reward_ci_cell,
+    success_ci_cell,
+)
+from mctsep.reference import LIVE, row_label
+from mctsep.report.data import Iteration, ReferenceRun, Run, Stage, load_run
 from mctsep.report.html import esc, markdown_to_html, note, page, parse_markdown_table, table
 from mctsep.report.html import yes_no as yn
 from mctsep.report.plots import Plot, draw_all
@@ -28,6 +35,9 @@ SECTIONS = (("status", "Run status"), ("evaluation", "Evaluation"), ("data", "B 
             ("config", "Config"))
 # the "w/o B" ablation's name in the training tables: iteration 1's P, trained from iter_0
 WITHOUT_B = "w/o B (from iter_0)"
+# the columns of the demo's printed table that an evaluation fills, reward's where it leads
+SUMMARY = ("stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)")
+REWARD_COLUMNS = ("reward x 100", "95% CI (reward)")
 
 
 def build_report(run_dir: Path) -> Path:
@@ -155,20 +165,66 @@ def _stage_files(run: Run, stage: Stage) -> list[str]:
 
 
 def _evaluation(run: Run, plot: Plot) -> str:
+    """The plot, each stage's table and the comparison with the paper. Where the demo evaluated
+    a reference run (``run.references``), its table as the demo printed it comes first, and the
+    reference's stages follow the run's own, named as its rows are there."""
     parts = [_figure(plot)]
-    stages = run.evaluated()
+    # (title, name in the comparison, stage): the run's own, then the references'
+    stages = [(s.label, f"mctsep {s.label}", s) for s in run.evaluated()]
+    beside = [(name, name, s) for ref in run.references for name, s in _reference_rows(ref)]
+    if beside:
+        parts.append(_beside_reference(run))
+    stages += beside
     if not stages:
         return _section("evaluation", *parts)
-    for stage in stages:
-        parts.append(f"<h3>{esc(stage.label)}</h3>")
+    for title, _, stage in stages:
+        parts.append(f"<h3>{esc(title)}</h3>")
         parts.append(markdown_to_html(markdown_table(stage.report)))  # type: ignore[arg-type]
     parts.append("<h3>Comparison with the paper (Tables 1-2)</h3>")
-    parts.append(_comparison(stages, *run.published()))
+    parts.append(_comparison([(name, s.report) for _, name, s in stages], *run.published()))
     return _section("evaluation", *parts)
 
 
-def _comparison(stages: list[Any], published: Any = (), published_split: str = "") -> str:
-    """Every stage's rows, then the published rows once (``evaluate.comparison_table``).
+def _reference_rows(ref: ReferenceRun) -> list[tuple[str, Stage]]:
+    """A reference run's evaluated stages, each named as the demo's table names its row."""
+    return [(row_label(ref.label, s.summary), s) for s in ref.run.evaluated()]
+
+
+def _beside_reference(run: Run) -> str:
+    """The table ``mctsep demo`` printed beside a reference run: this demo's evaluated stages as
+    "this demo: ...", then each reference's as "reference run (...): ..." (the labels come from
+    mctsep.reference, as the demo's do, so a row reads the same in the terminal and here),
+    with the demo's evaluation columns. Reward columns lead where this run's headline is the
+    reward; a reference whose files do not lead with it shows "-" there, as the demo's table."""
+    reward = run.metric == "reward"
+    header = [*SUMMARY[:2], *(REWARD_COLUMNS if reward else ()), *SUMMARY[2:]]
+    rows = [_summary_row(row_label(LIVE, s.summary), s, reward, reward) for s in run.evaluated()]
+    for ref in run.references:
+        shows_reward = ref.run.metric == "reward"
+        rows += [_summary_row(name, s, reward, shows_reward) for name, s in _reference_rows(ref)]
+    where = ", ".join(f"{ref.folder}/" for ref in run.references)
+    runs = "runs" if len(run.references) > 1 else "run"
+    return (f"<h3>This demo beside the reference {runs}</h3>" + table(header, rows)
+            + note(f"As mctsep demo printed it. The reference rows are a committed run's "
+                   "adapters, evaluated by this demo on its own tasks with its own evaluation "
+                   f"(files: {where}). |B|, |P| and held-out preference accuracy of this run's "
+                   "iterations: sections B and P, and Training."))
+
+
+def _summary_row(name: str, stage: Stage, reward: bool, shows_reward: bool) -> list[str]:
+    """One row of the demo's table: the stage's tasks, success and steps (reward first where
+    the table has its columns; "-" where this stage's own table would not)."""
+    o = (stage.report or {})["overall"]
+    won = o.get("steps_successes")
+    lead = [reward_cell(o), reward_ci_cell(o)] if shows_reward else ["-", "-"]
+    return [name, str(o["tasks"]), *(lead if reward else ()), f"{o['success_rate']:.2f}",
+            success_ci_cell(o), f"{o['steps_all']:.1f}", "-" if won is None else f"{won:.1f}"]
+
+
+def _comparison(stages: list[tuple[str, Any]], published: Any = (),
+                published_split: str = "") -> str:
+    """Every stage's rows (its name in the table, its report), then the published rows once
+    (``evaluate.comparison_table``).
 
     Model, split, attempts and step cap go under the method's name, in small type: as separate
     columns they push the per-type numbers off a laptop screen.
@@ -177,10 +233,9 @@ def _comparison(stages: list[Any], published: Any = (), published_split: str = "
     header: list[str] = []
     ours: list[list[str]] = []
     paper: list[list[str]] = []
-    for stage in stages:
+    for method, report in stages:
         header, rows = parse_markdown_table(
-            comparison_table(stage.report, f"mctsep {stage.label}", published,
-                             published_split).splitlines())
+            comparison_table(report, method, published, published_split).splitlines())
         ours += [r for r in rows if r[0] not in paper_methods]
         paper = [r for r in rows if r[0] in paper_methods]
     body = []

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from mctsep import reference
 from mctsep.config import ConfigError
 from mctsep.core.errors import EnvError
 from mctsep.core.layout import RunLayout
@@ -44,6 +45,12 @@ class Stage:
     def metric(self) -> str:
         """The stage's headline, "success" or "reward" (``load_run`` fills in the fallback)."""
         return metric_of(self.report or {})
+
+    @property
+    def summary(self) -> str:
+        """The stage as the run's summary table names it ("after expert SFT", ...): the demo's
+        printed table and the report name it alike (``reference.stage_name``)."""
+        return reference.stage_name(self.iteration, self.before_dpo, self.without_b)
 
 
 @dataclass
@@ -84,6 +91,8 @@ class Run:
     iterations: list[Iteration]
     problems: list[str] = field(default_factory=list)
     without_b: WithoutB | None = None  # None: the run has no ablation/without_b/
+    # the reference runs the demo evaluated beside its own stages (<run>/reference/<slug>/)
+    references: list[ReferenceRun] = field(default_factory=list)
 
     def evaluated(self) -> list[Stage]:
         """The stages with an evaluation to show, in the run's order."""
@@ -122,6 +131,21 @@ class Run:
         """The environment's published rows and their split, for comparisons (none if unknown)."""
         spec = self.spec()
         return ((), "") if spec is None else (spec.published, spec.published_split)
+
+
+@dataclass
+class ReferenceRun:
+    """A committed reference run's adapters as ``mctsep demo`` evaluated them on its own tasks
+    (``<demo>/reference/<slug>/``, a RunLayout read as any run's), with the label the demo's
+    table gave its rows, so the report shows them as the demo printed them."""
+
+    label: str  # "reference run (results/<date>-<env>-reference)", as reference.label_of
+    run: Run
+
+    @property
+    def folder(self) -> str:
+        """Its folder within the demo's, as the report names it."""
+        return f"{reference.FOLDER}/{self.run.root.name}"
 
 
 def check_run_dir(root: Path) -> RunLayout:
@@ -220,7 +244,29 @@ def load_run(root: Path) -> Run:
                 problems),
             _as(read_json(folder / "preference.json"), dict, folder / "preference.json", root,
                 problems))
+    run.references = references_of(run)
     return run
+
+
+def references_of(run: Run) -> list[ReferenceRun]:
+    """The reference runs the demo in ``run.root`` evaluated beside its own stages, by folder
+    name; none where it has no ``reference/`` (a training run's, a demo's without one: their
+    report is what it was). A folder with nothing unpacked yet is skipped; a damaged file in
+    one is a problem line of the demo's, named by the reference's folder."""
+    folder = run.root / reference.FOLDER
+    if not folder.is_dir():
+        return []
+    found = []
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        try:
+            ref = load_run(sub)
+        except ConfigError:  # no iter_<i>/ yet: the demo was stopped before unpacking it
+            continue
+        where = f"{reference.FOLDER}/{sub.name}"
+        run.problems += [f"{where}: {problem}" for problem in ref.problems]
+        said = [(s.summary, s.report["meta"].get("stage")) for s in ref.stages if s.report]
+        found.append(ReferenceRun(reference.recorded_label(sub.name, said, run.env_name), ref))
+    return found
 
 
 def _eval_report(report: dict[str, Any] | None, path: Path, root: Path, problems: list[str],
