@@ -44,6 +44,7 @@ loop:
   eval_sample: first
   eval_sft_on_b: true
   eval_without_b: true   # the paper's "w/o B": DPO on iteration 1's P from expert SFT
+  eval_base_last: true   # the base row last: the comparisons the run exists for come first
   heldout_fraction: 0.2
 parallel:
   workers: 2
