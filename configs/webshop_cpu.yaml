@@ -1,7 +1,7 @@
 # A CPU-sized MCTS-EP run on WebShop's small set with SmolLM2-135M (issue #18's acceptance run):
 #   mctsep run --config configs/webshop_cpu.yaml --out runs/webshop_cpu
 # Stages: expert SFT on 200 train goals (the scripted shopper, docs/webshop.md),
-# MCTS on 24 train goals, SFT on B (evaluated: the paper's "w/o DPO"), DPO on P (evaluated);
+# MCTS on 200 train goals, SFT on B (evaluated: the paper's "w/o DPO"), DPO on P (evaluated);
 # then the base model; each evaluation on the first 200 test goals, one attempt each, as the paper
 # (after IPR) does.
 env:
@@ -39,7 +39,9 @@ loop:
   expert_split: train
   expert_tasks: 200
   search_split: train
-  search_tasks: 24
+  # 24 goals (the first start's) searched in 6 min (28 s a tree) but gave |B| = 9, |P| = 14: too
+  # few rows to move an agent imitating 200 walkthroughs; 200 goals cost ~1.6 h
+  search_tasks: 200
   eval_split: test
   eval_limit: 200
   eval_sample: first

@@ -97,7 +97,7 @@ loop:
   expert_split: train
   expert_tasks: 200
   search_split: train
-  search_tasks: 24
+  search_tasks: 200
   unseen_search_tasks: true
   eval_split: test
   eval_limit: 200

@@ -11,7 +11,10 @@ import mctsep.core.offline  # noqa: F401  (first: hub libraries offline before a
 
 # isort: split
 
+import signal
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import click
 import typer
@@ -50,13 +53,39 @@ app.command("audit")(audit_cmd.audit)
 app.command("config")(config_cmd.config)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, as Ctrl-C is."""
+
+
+@contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill``, ``timeout``, a scheduler) unwinds the command as Ctrl-C does, so every
+    ``finally`` runs: a stopped run records the wall time of the stage it was in and releases its
+    folder. It matters most for a run started in the background by a script (``nohup ... &``),
+    which inherits SIGINT ignored and so can only be stopped by SIGTERM. The previous handler
+    comes back afterwards (``main`` is also called in-process, by tests)."""
+    def raise_terminated(_signum: int, _frame: object) -> None:
+        raise Terminated
+
+    try:
+        before = signal.signal(signal.SIGTERM, raise_terminated)
+    except ValueError:  # not the main thread: signals cannot be handled here
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the command, map every way it can end onto an exit code."""
     err = Console(stderr=True, soft_wrap=True)
     # typer ships its own copy of click: catch the exception classes of both.
     kinds = click_exceptions()
     try:
-        code = app(args=argv, standalone_mode=False)
+        with terminate_as_interrupt():
+            code = app(args=argv, standalone_mode=False)
     except kinds.no_args as exc:  # bare `mctsep` or `mctsep envs`: the help, as click does
         click.echo(exc.ctx.get_help() if exc.ctx else "see mctsep --help", err=True)
         return 2
@@ -70,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     except kinds.abort:
         err.print("aborted")
         return 130
+    except Terminated:
+        err.print("terminated")
+        return 143
     except KeyboardInterrupt:
         err.print("interrupted")
         return 130
