@@ -152,7 +152,7 @@ def test_the_demo_finds_unpacks_evaluates_and_labels_the_reference(
     evaluate_reference(pipeline, ref)  # the demo resumed: finished evaluations are skipped
     assert len(asked.adapters) == 2
 
-    got = table_rows(with_reference_rows(stage_table(demo), ref.label, stage_table(folder)))
+    got = table_rows(with_reference_rows(stage_table(demo), (ref.label, stage_table(folder))))
     assert [r["stage"] for r in got] == [
         f"{LIVE}: base model", f"{LIVE}: after expert SFT", f"{LIVE}: after MCTS-EP iteration 1",
         f"{ref.label}: after expert SFT", f"{ref.label}: after MCTS-EP iteration 1"]

@@ -303,15 +303,16 @@ def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     return layout.root
 
 
-def with_reference_rows(live: Table, label: str, reference: Table) -> Table:
-    """The demo's table: its own rows as "this demo: ...", then the reference run's as
-    "<label>: ...". Both tables come from the same run-summary code, so a cell is taken by its
-    column's header ("-" where the reference's table has no such column)."""
+def with_reference_rows(live: Table, *references: tuple[str, Table]) -> Table:
+    """The demo's table: its own rows as "this demo: ...", then each reference run's as
+    "<label>: ..." (``references``: (label, its table) pairs). All tables come from the same
+    run-summary code, so a cell is taken by its column's header ("-" where a reference's table
+    has no such column)."""
     table = Table(title=live.title)
     headers = [str(c.header) for c in live.columns]
     for column in live.columns:
         table.add_column(column.header, justify=column.justify)
-    for source, rows in ((LIVE, live), (label, reference)):
+    for source, rows in ((LIVE, live), *references):
         cells = {str(c.header): [str(v) for v in c.cells] for c in rows.columns}
         for r in range(rows.row_count):
             row = [cells[h][r] if h in cells else "-" for h in headers]

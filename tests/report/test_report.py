@@ -300,7 +300,7 @@ def test_reference_rows_are_the_demos_printed_table(tmp_path: Path, shop: bool) 
     folder = reference_evals(root, shop=shop)
     label = f"reference run (results/{REFERENCE})"
     head, rows = table_of(beside(section(html_of(build_report(root).parent), "evaluation")))
-    printed = with_reference_rows(stage_table(root), label, stage_table(folder))
+    printed = with_reference_rows(stage_table(root), (label, stage_table(folder)))
     cells = {str(c.header): [str(v) for v in c.cells] for c in printed.columns}
     assert head == [h for h in cells if h not in ("|B|", "|P|", "held-out pref. acc.")]
     assert rows == [[cells[h][r] for h in head] for r in range(printed.row_count)]

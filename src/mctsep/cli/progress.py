@@ -44,7 +44,7 @@ class LinedProgress(Progress):
     def _line(self, task_id: TaskID) -> None:
         if self.console.is_terminal or task_id in self._ended:
             return
-        task = self._tasks[task_id]
+        task = next(t for t in self.tasks if t.id == task_id)
         now = time.monotonic()
         if not task.finished and now - self._said.get(task_id, -float("inf")) < self.interval:
             return

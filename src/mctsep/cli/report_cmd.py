@@ -23,10 +23,9 @@ def report(
         from mctsep.report.data import check_run_dir, load_run
 
         check_run_dir(run)
-        table = stage_table(run)
-        for ref in load_run(run).references[:1]:  # a demo evaluates one reference run
-            table = with_reference_rows(table, ref.label, stage_table(ref.run.root))
-        print_table(console, table)
+        references = [(ref.label, stage_table(ref.run.root)) for ref in load_run(run).references]
+        table = stage_table(run)  # a demo's beside its reference runs, as the demo printed it
+        print_table(console, with_reference_rows(table, *references) if references else table)
         print_table(console, timings_table(run))
         return
     from mctsep.report import build_report

@@ -24,7 +24,7 @@ from mctsep.config import (
     demo_config,
 )
 from mctsep.core.layout import RunLayout
-from mctsep.evaluate.tables import reward_cell, reward_ci_cell, success_ci_cell
+from mctsep.evaluate.tables import summary_cells, summary_columns
 
 if TYPE_CHECKING:  # the report's reader is imported when the table is drawn
     from mctsep.pipeline import Pipeline
@@ -135,9 +135,6 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
                   highlight=False)
 
 
-REWARD_COLUMNS = ("reward x 100", "95% CI (reward)")  # before success where the headline is one
-
-
 def stage_table(root: Path) -> Table:
     """Every evaluated stage side by side, from the run's files (read as the report reads them,
     so a damaged file leaves its row out instead of hiding the table): success rate and steps,
@@ -147,21 +144,12 @@ def stage_table(root: Path) -> Table:
     run = load_run(root)
     reward = run.metric == "reward"
     table = Table(title=f"measured on this machine ({root})")
-    columns = ("stage", "tasks", *(REWARD_COLUMNS if reward else ()), "success", "95% CI",
-               "steps (all)", "steps (won)", "|B|", "|P|", "held-out pref. acc.")
-    for col in columns:
+    for col in (*summary_columns(reward), "|B|", "|P|", "held-out pref. acc."):
         table.add_column(col, justify="left" if col == "stage" else "right")
     for stage in run.stages:
-        if stage.report is None:
-            continue
-        o = stage.report["overall"]
-        won = o.get("steps_successes")
-        table.add_row(
-            stage.summary, str(o["tasks"]),
-            *((reward_cell(o), reward_ci_cell(o)) if reward else ()),
-            f"{o['success_rate']:.2f}", success_ci_cell(o), f"{o['steps_all']:.1f}",
-            "-" if won is None else f"{won:.1f}", *_search_cells(run, stage),
-        )
+        if stage.report is not None:
+            table.add_row(stage.summary, *summary_cells(stage.report["overall"], reward),
+                          *_search_cells(run, stage))
     return table
 
 
@@ -250,6 +238,6 @@ def demo(
         except UserError as exc:  # the demo's own rows are measured: print them regardless
             pipeline.say(f"{ref.label} left out: {exc}")
             return stage_table(out)
-        return with_reference_rows(stage_table(out), ref.label, stage_table(folder))
+        return with_reference_rows(stage_table(out), (ref.label, stage_table(folder)))
 
     execute(cfg, out, then=beside_reference)

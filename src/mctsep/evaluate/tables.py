@@ -116,6 +116,26 @@ def success_ci_cell(group: dict[str, Any]) -> str:
     return f"{lo:.2f}-{hi:.2f}"
 
 
+REWARD_COLUMNS = ("reward x 100", "95% CI (reward)")  # before success where the headline is one
+
+
+def summary_columns(reward: bool) -> tuple[str, ...]:
+    """The evaluation columns of a run's summary table (``mctsep run``'s printed table, the
+    report's demo table): one stage a row, reward's columns leading where it is the headline."""
+    return ("stage", "tasks", *(REWARD_COLUMNS if reward else ()), "success", "95% CI",
+            "steps (all)", "steps (won)")
+
+
+def summary_cells(overall: dict[str, Any], reward: bool, has_reward: bool = True) -> list[str]:
+    """A stage's cells under ``summary_columns(reward)`` after its name. ``has_reward`` False:
+    a stage whose own headline is not the reward shows "-" under the reward columns."""
+    won = overall.get("steps_successes")
+    lead = [reward_cell(overall), reward_ci_cell(overall)] if has_reward else ["-", "-"]
+    return [str(overall["tasks"]), *(lead if reward else ()), f"{overall['success_rate']:.2f}",
+            success_ci_cell(overall), f"{overall['steps_all']:.1f}",
+            "-" if won is None else f"{won:.1f}"]
+
+
 def markdown_table(report: dict[str, Any]) -> str:
     """Success rate and steps per task type, in the paper's column order, with 95% intervals."""
     types = columns_of(report)

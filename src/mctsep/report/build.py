@@ -18,9 +18,8 @@ from mctsep.core.atomic import atomic_open
 from mctsep.evaluate.tables import (
     comparison_table,
     markdown_table,
-    reward_cell,
-    reward_ci_cell,
-    success_ci_cell,
+    summary_cells,
+    summary_columns,
 )
 from mctsep.reference import LIVE, row_label
 from mctsep.report.data import Iteration, ReferenceRun, Run, Stage, load_run
@@ -35,9 +34,6 @@ SECTIONS = (("status", "Run status"), ("evaluation", "Evaluation"), ("data", "B 
             ("config", "Config"))
 # the "w/o B" ablation's name in the training tables: iteration 1's P, trained from iter_0
 WITHOUT_B = "w/o B (from iter_0)"
-# the columns of the demo's printed table that an evaluation fills, reward's where it leads
-SUMMARY = ("stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)")
-REWARD_COLUMNS = ("reward x 100", "95% CI (reward)")
 
 
 def build_report(run_dir: Path) -> Path:
@@ -197,11 +193,13 @@ def _beside_reference(run: Run) -> str:
     with the demo's evaluation columns. Reward columns lead where this run's headline is the
     reward; a reference whose files do not lead with it shows "-" there, as the demo's table."""
     reward = run.metric == "reward"
-    header = [*SUMMARY[:2], *(REWARD_COLUMNS if reward else ()), *SUMMARY[2:]]
-    rows = [_summary_row(row_label(LIVE, s.summary), s, reward, reward) for s in run.evaluated()]
+    header = list(summary_columns(reward))
+    rows = [[row_label(LIVE, s.summary), *summary_cells(s.report["overall"], reward)]
+            for s in run.evaluated()]
     for ref in run.references:
         shows_reward = ref.run.metric == "reward"
-        rows += [_summary_row(name, s, reward, shows_reward) for name, s in _reference_rows(ref)]
+        rows += [[name, *summary_cells(s.report["overall"], reward, shows_reward)]
+                 for name, s in _reference_rows(ref)]
     where = ", ".join(f"{ref.folder}/" for ref in run.references)
     runs = "runs" if len(run.references) > 1 else "run"
     return (f"<h3>This demo beside the reference {runs}</h3>" + table(header, rows)
@@ -209,16 +207,6 @@ def _beside_reference(run: Run) -> str:
                    "adapters, evaluated by this demo on its own tasks with its own evaluation "
                    f"(files: {where}). |B|, |P| and held-out preference accuracy of this run's "
                    "iterations: sections B and P, and Training."))
-
-
-def _summary_row(name: str, stage: Stage, reward: bool, shows_reward: bool) -> list[str]:
-    """One row of the demo's table: the stage's tasks, success and steps (reward first where
-    the table has its columns; "-" where this stage's own table would not)."""
-    o = (stage.report or {})["overall"]
-    won = o.get("steps_successes")
-    lead = [reward_cell(o), reward_ci_cell(o)] if shows_reward else ["-", "-"]
-    return [name, str(o["tasks"]), *(lead if reward else ()), f"{o['success_rate']:.2f}",
-            success_ci_cell(o), f"{o['steps_all']:.1f}", "-" if won is None else f"{won:.1f}"]
 
 
 def _comparison(stages: list[tuple[str, Any]], published: Any = (),

@@ -262,10 +262,9 @@ def references_of(run: Run) -> list[ReferenceRun]:
             ref = load_run(sub)
         except ConfigError:  # no iter_<i>/ yet: the demo was stopped before unpacking it
             continue
-        where = f"{reference.FOLDER}/{sub.name}"
-        run.problems += [f"{where}: {problem}" for problem in ref.problems]
         said = [(s.summary, s.report["meta"].get("stage")) for s in ref.stages if s.report]
         found.append(ReferenceRun(reference.recorded_label(sub.name, said, run.env_name), ref))
+        run.problems += [f"{found[-1].folder}: {problem}" for problem in ref.problems]
     return found
 
 
