@@ -101,9 +101,14 @@ def expert(
     table.add_row("all", *cells(sum(solved.values()), sum(total.values()), sum(reward.values())),
                   style="bold")
     print_table(console, table)
-    for line in failures:
-        console.print(f"[red]failed[/] {line}", highlight=False)
-    if failures:
+    _exit_on(failures, "failed")
+
+
+def _exit_on(problems: list[str], label: str) -> None:
+    """Print each problem a check found after its table, and exit 1 when there was any."""
+    for line in problems:
+        console.print(f"[red]{label}[/] {line}", highlight=False)
+    if problems:
         raise typer.Exit(1)
 
 
@@ -140,10 +145,7 @@ def check(
                 bar.advance(job)
             table.add_row(name, str(len(tasks)), str(found))
     print_table(console, table)
-    for line in above:
-        console.print(f"[red]starts above 0[/] {line}", highlight=False)
-    if above:
-        raise typer.Exit(1)
+    _exit_on(above, "starts above 0")
 
 
 @app.command("play")
