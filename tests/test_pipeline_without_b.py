@@ -14,6 +14,7 @@ from mctsep.archive import tensor_dtypes
 from mctsep.config import EnvConfig, LoopConfig, RunConfig
 from mctsep.core.errors import TrainError
 from mctsep.core.layout import RunLayout
+from mctsep.core.sampling import stratified, uniform
 from mctsep.pipeline import Pipeline
 from mctsep.train import dpo
 from mctsep.train.datasets import read_jsonl, write_jsonl
@@ -170,3 +171,16 @@ def test_without_iteration_1s_dpo_rows_the_ablation_says_which_file(tmp_path: Pa
     with pytest.raises(TrainError, match=r"iter_1/dpo_train.jsonl not found"):
         pipeline.dpo_without_b()
     assert not pipeline.layout.without_b.exists()
+
+
+def test_expert_and_search_tasks_follow_task_sample_and_the_evaluation_does_not(
+    base_model: Path, tmp_path: Path
+) -> None:
+    """``loop.task_sample`` changes what is trained on, never which tasks are evaluated."""
+    cfg = with_loop(run_config(base_model), search_tasks=4, eval_sample="stratified")
+    even = Pipeline(cfg, tmp_path / "a")
+    kept = Pipeline(with_loop(cfg, task_sample="uniform"), tmp_path / "b")
+    pool = even.source.tasks("train")
+    assert kept.search_tasks(1) == uniform(pool, 4, "0:s1") != even.search_tasks(1)
+    assert even.search_tasks(1) == stratified(pool, 4, "0:s1")
+    assert kept.eval_tasks() == even.eval_tasks()

@@ -37,7 +37,7 @@ from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.errors import TrainError
 from mctsep.core.frames import FrameStore
 from mctsep.core.layout import RunLayout
-from mctsep.core.sampling import stratified
+from mctsep.core.sampling import draw, stratified
 from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import make_env, slug_of, task_source
@@ -359,7 +359,7 @@ class Pipeline:
         loop = self.cfg.loop
         tasks = self.source.tasks(loop.eval_split)
         if loop.eval_sample == "stratified":
-            chosen = set(self.sample(tasks, loop.eval_limit, "eval"))
+            chosen = set(stratified(tasks, loop.eval_limit, f"{loop.seed}:eval"))
             return [t for t in tasks if t in chosen]  # in the split's order
         return tasks[: loop.eval_limit]
 
@@ -378,8 +378,8 @@ class Pipeline:
         return tasks
 
     def sample(self, tasks: list[Task], n: int | None, salt: str) -> list[Task]:
-        """A seeded sample, covering the task types evenly where the split allows."""
-        return stratified(tasks, n, f"{self.cfg.loop.seed}:{salt}")
+        """A seeded sample of the expert or search split, drawn as ``loop.task_sample`` says."""
+        return draw(tasks, n, f"{self.cfg.loop.seed}:{salt}", self.cfg.loop.task_sample)
 
     def _bar(self, label: str) -> list[Any] | None:
         from mctsep.train.progress import ProgressCallback

@@ -23,7 +23,7 @@ def test_bad_sample_and_dtype_are_one_line_errors(base_model: Path, tmp_path: Pa
     common = ["search", "--env", "generated", "--tasks", "1", "--model", str(base_model),
               "--out", str(tmp_path / "out")]
     assert main([*common, "--sample", "random"]) == 2
-    assert "--sample 'random': choose 'first' or 'stratified'" in capsys.readouterr().err
+    assert "--sample 'random': choose 'first', 'stratified' or 'uniform'" in capsys.readouterr().err
     assert main([*common, "--dtype", "fp8"]) == 2
     err = capsys.readouterr().err
     assert "bad config key 'policy.dtype'" in err and "'float16'" in err

@@ -12,7 +12,7 @@ from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.config import ConfigError
-from mctsep.core.sampling import stratified
+from mctsep.core.sampling import draw
 
 console = Console()
 
@@ -33,7 +33,8 @@ def search(
         None, "--tasks", min=1, help="N tasks of the split (default: all)."
     ),
     sample: str = typer.Option(
-        "first", help="Which N: 'first' in the split's order, or 'stratified' over task types."
+        "first", help="Which N: 'first' in the split's order, 'stratified' over task types, or "
+        "'uniform' (a seeded sample in the split's proportions)."
     ),
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
     adapter: str | None = typer.Option(None, help="LoRA adapter folder."),
@@ -42,7 +43,7 @@ def search(
     ),
     dtype: str | None = typer.Option(None, help="Policy dtype: auto, float32, bfloat16, float16."),
     seed: int | None = typer.Option(
-        None, help="Seed for sampled expansion and --sample stratified."
+        None, help="Seed for sampled expansion and --sample stratified / uniform."
     ),
     workers: int | None = typer.Option(
         None, min=1, help="Ray workers searching at once (1: no Ray)."
@@ -64,8 +65,8 @@ def search(
     from mctsep.envs import registry
     from mctsep.provenance import claim, search_settings
 
-    if sample not in ("first", "stratified"):
-        raise ConfigError(f"--sample {sample!r}: choose 'first' or 'stratified'")
+    if sample not in ("first", "stratified", "uniform"):
+        raise ConfigError(f"--sample {sample!r}: choose 'first', 'stratified' or 'uniform'")
     cfg = build_config(config, preset, sets, env=env, flags={
         "env.data_path": data, "env.mode": mode, "policy.model": model,
         "policy.adapter": adapter, "policy.dtype": dtype, "search.seed": seed,
@@ -74,7 +75,7 @@ def search(
     name = cfg.env.name
     split = split or registry.get(name).train_split
     pool = registry.task_source(name, cfg.env.data_path).tasks(split)
-    chosen = pool[:tasks] if sample == "first" else stratified(pool, tasks, cfg.search.seed)
+    chosen = pool[:tasks] if sample == "first" else draw(pool, tasks, cfg.search.seed, sample)
     if not chosen:
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
     ensure_writable(out)

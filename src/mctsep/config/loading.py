@@ -48,6 +48,7 @@ INTRODUCED: dict[str, Any] = {
     "train.vision_dpo": False,
     "loop.eval_without_b": False,
     "loop.eval_text_proposals": None,
+    "loop.task_sample": "stratified",
 }
 
 

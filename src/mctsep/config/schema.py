@@ -282,7 +282,12 @@ class LoopConfig(Section):
         "Walkthroughs for phase 1 (None: the whole split)."))
     search_split: str = Field("train", description="Split searched each iteration.")
     search_tasks: int = Field(10, ge=1, description=(
-        "Tasks searched per iteration (a fresh stratified sample each)."))
+        "Tasks searched per iteration (a fresh seeded sample each, drawn as task_sample says)."))
+    task_sample: Literal["stratified", "uniform"] = Field("stratified", description=(
+        "How the expert and search tasks are drawn from their splits: 'stratified' spreads them "
+        "evenly over task types; 'uniform' keeps the split's proportions, for an evaluation that "
+        "draws its tasks that way (WebShop's test goals: 81% fashion in the first 200, where a "
+        "stratified sample holds 20%)."))
     unseen_search_tasks: bool = Field(True, description=(
         "Each iteration samples only tasks no earlier iteration searched, so T iterations search "
         "T x search_tasks distinct tasks (False: each iteration samples the whole split anew)."))
