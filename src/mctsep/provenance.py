@@ -30,6 +30,8 @@ _POLICY_LEFT_OUT = {"model", "adapter", "critic_model", "device"}
 _HF_LEFT_OUT = {"cache_entries", "cache_mb"}
 # Search fields that change how fast a tree is built, never the tree.
 _SEARCH_LEFT_OUT = {"memoise"}
+# Training fields that change how a stage survives a kill, never what it trains.
+_TRAIN_LEFT_OUT = {"checkpoint_steps"}
 
 
 def _search(cfg: RunConfig) -> dict[str, Any]:
@@ -81,6 +83,8 @@ def run_settings(cfg: RunConfig) -> dict[str, Any]:
     data = cfg.model_dump(mode="json")
     data.pop("parallel", None)
     data["search"] = _search(cfg)
+    for key in _TRAIN_LEFT_OUT:
+        data["train"].pop(key, None)
     data["policy"] = policy_settings(cfg.policy)
     data["env"] = {**data["env"], **data_settings(cfg)}
     data["env"].pop("data_path", None)

@@ -38,7 +38,7 @@ import torch
 
 from mctsep.config import TrainConfig
 from mctsep.core.errors import TrainError
-from mctsep.train import lora, output, trainer_setup, vision
+from mctsep.train import checkpoints, lora, output, trainer_setup, vision
 from mctsep.train.output import TrainResult
 from mctsep.train.rows import Message, chat_ids, check_messages, fit_prompt_rows, require_rows
 
@@ -258,7 +258,10 @@ def train_dpo(
     dataset = vision.vision_dataset(clean) if visual else Dataset.from_list(clean)
 
     out = Path(out)
-    with output.staged_dir(out) as stage, trainer_setup.quiet_threads(config.threads):
+    saved = checkpoints.open_checkpoints(out, checkpoints.inputs_digest(
+        rows, config, stage="dpo", base=base, adapter=adapter))
+    with (saved.kept_until_done(), output.staged_dir(out) as stage,
+          trainer_setup.quiet_threads(config.threads)):
         work = stage / ".work"
         args = DPOConfig(
             **trainer_setup.trainer_args(
@@ -268,7 +271,8 @@ def train_dpo(
                 dtype,
                 config.dpo_learning_rate or config.learning_rate,
                 config.dpo_epochs,
-            ),
+            )
+            | saved.trainer_args(config),
             beta=config.beta,
             loss_type=[config.loss_type],
             precompute_ref_log_probs=config.precompute_reference,
@@ -287,7 +291,7 @@ def train_dpo(
         del model  # the trainer holds it; MergedStartReference.save frees it before reloading
         reference.after_init(trainer)
         reference.freeze(trainer)
-        trainer.train()
+        trainer.train(resume_from_checkpoint=saved.resume_from)
         shutil.rmtree(work, ignore_errors=True)
         info = {
             "base_model": str(base),

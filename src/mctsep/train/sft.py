@@ -29,7 +29,7 @@ from typing import Any
 
 from mctsep.config import TrainConfig
 from mctsep.core.errors import TrainError
-from mctsep.train import lora, output, trainer_setup, vision
+from mctsep.train import checkpoints, lora, output, trainer_setup, vision
 from mctsep.train.output import TrainResult
 from mctsep.train.rows import (
     Message,
@@ -178,10 +178,14 @@ def train_sft(
     dataset = vision.vision_dataset(clean) if kind == "vision" else Dataset.from_list(clean)
 
     out = Path(out)
-    with output.staged_dir(out) as stage, trainer_setup.quiet_threads(config.threads):
+    saved = checkpoints.open_checkpoints(out, checkpoints.inputs_digest(
+        rows, config, stage="sft", base=base, adapter=adapter))
+    with (saved.kept_until_done(), output.staged_dir(out) as stage,
+          trainer_setup.quiet_threads(config.threads)):
         work = stage / ".work"
         args = SFTConfig(
-            **trainer_setup.trainer_args(config, work, device, dtype, config.learning_rate),
+            **trainer_setup.trainer_args(config, work, device, dtype, config.learning_rate)
+            | saved.trainer_args(config),
             # prompt-completion: TRL masks the prompt; messages: our labels are used as they are
             completion_only_loss=True if kind != "messages" else None,
             packing=False,
@@ -196,7 +200,7 @@ def train_sft(
                 callbacks=trainer_setup.callbacks_list(callbacks),
             )
         )
-        trainer.train()
+        trainer.train(resume_from_checkpoint=saved.resume_from)
         shutil.rmtree(work, ignore_errors=True)
         output.save_adapter(trainer.model, stage)
         info = {

@@ -42,7 +42,9 @@ def trainer_args(
         "bf16": dtype == torch.bfloat16,
         "fp16": False,
         "use_cpu": device.type == "cpu",
-        "save_strategy": "no",  # the only thing written is the final adapter, by us
+        # the final adapter is written by us; train.checkpoint_steps adds resumable states
+        # outside the staged output (train/checkpoints.py)
+        "save_strategy": "no",
         "report_to": "none",
         "disable_tqdm": True,
         "dataloader_num_workers": 0,

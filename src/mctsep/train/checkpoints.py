@@ -1,0 +1,93 @@
+"""Resumable training: a stage killed part-way goes on from its last checkpoint, not from step 0.
+
+On a CPU a training stage takes up to an hour and a half, longer than what is left of a working
+session when it starts; without checkpoints every interrupted stage starts over. The Trainer
+saves its state (adapter, optimizer, scheduler, RNG, step) every ``train.checkpoint_steps``
+optimizer steps into ``.<out>.checkpoints-<digest>/`` beside the stage's output folder, and
+resumes from the newest one. The digest names what the stage trains on (rows, training config,
+base model, initial adapter): a checkpoint of other inputs is deleted, never resumed. The folder
+is removed once the stage's adapter is in place, or when the stage fails before its first save.
+Run archives leave it out (dot folders): a stage resumes on the machine that checkpointed it.
+
+Hand-written around the Trainer's own ``save_strategy`` / ``resume_from_checkpoint`` only for
+the two things it does not do: a stable folder outside the staged output, and the input check.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mctsep.config import TrainConfig
+
+# Fields that change how a stage is run, never what it trains (a checkpoint of them is valid).
+_NOT_INPUTS = {"checkpoint_steps", "threads", "logging_steps"}
+
+
+@dataclass(frozen=True)
+class Checkpoints:
+    """Where a stage keeps its checkpoints, and the one it resumes from (None: step 0)."""
+
+    folder: Path
+    resume_from: str | None
+
+    def trainer_args(self, config: TrainConfig) -> dict[str, Any]:
+        """TrainingArguments that save into ``folder`` (or nothing, without checkpoint_steps)."""
+        if not config.checkpoint_steps:
+            return {"save_strategy": "no"}
+        return {"output_dir": str(self.folder), "save_strategy": "steps",
+                "save_steps": config.checkpoint_steps, "save_total_limit": 1}
+
+    @contextmanager
+    def kept_until_done(self) -> Iterator[None]:
+        """Around a stage: on success the checkpoints go; on failure they stay where one is
+        complete (the stage resumes from it), else they go too (nothing half-written stays)."""
+        try:
+            yield
+        except BaseException:
+            if _last_complete(self.folder) is None:
+                shutil.rmtree(self.folder, ignore_errors=True)
+            raise
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def inputs_digest(rows: Sequence[Any], config: TrainConfig, **inputs: Any) -> str:
+    """What a stage trains on, as one digest: rows, training config, base model, adapter."""
+    settings = {k: v for k, v in config.model_dump(mode="json").items() if k not in _NOT_INPUTS}
+    h = hashlib.sha256()
+    h.update(json.dumps({"config": settings, **{k: str(v) for k, v in inputs.items()}},
+                        sort_keys=True).encode())
+    for row in rows:
+        h.update(json.dumps(row, sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+
+
+def open_checkpoints(out: Path, digest: str) -> Checkpoints:
+    """The checkpoints of the stage writing ``out`` with inputs ``digest``; those of other
+    inputs are deleted."""
+    folder = out.parent / f".{out.name}.checkpoints-{digest}"
+    for other in out.parent.glob(f".{out.name}.checkpoints-*"):
+        if other != folder:
+            shutil.rmtree(other, ignore_errors=True)
+    return Checkpoints(folder, _last_complete(folder))
+
+
+def _last_complete(folder: Path) -> str | None:
+    """The newest checkpoint the Trainer finished writing (its trainer_state.json is written
+    last); a half-written one, from a kill during a save, is deleted."""
+    found: list[tuple[int, Path]] = []
+    for path in folder.glob("checkpoint-*"):
+        step = path.name.removeprefix("checkpoint-")
+        if not (path.is_dir() and step.isdigit()):
+            continue
+        if (path / "trainer_state.json").exists():
+            found.append((int(step), path))
+        else:
+            shutil.rmtree(path, ignore_errors=True)
+    return str(max(found)[1]) if found else None
