@@ -11,15 +11,12 @@ from __future__ import annotations
 
 import gzip
 import json
-import re
 import sys
 from pathlib import Path
 
-from mctsep.envs.webshop.goals import WebShopTasks, parse_task_id
+from pair_kinds import kind
 
-ITEM = re.compile(r"click\[b0[0-9a-z]{8}\]")
-NOT_OPTIONS = {"click[description]", "click[features]", "click[reviews]", "click[attributes]",
-               "click[< prev]"}
+from mctsep.envs.webshop.goals import WebShopTasks, parse_task_id
 
 
 def episodes(folder: Path) -> list[dict]:
@@ -44,9 +41,9 @@ def main(folders: list[Path]) -> None:
                 continue
             bought += 1
             buy = acts.index("click[buy now]")
-            opened = [j for j, a in enumerate(acts[:buy]) if ITEM.fullmatch(a)]
+            opened = [j for j, a in enumerate(acts[:buy]) if kind(a) == "open a result"]
             page = acts[opened[-1] + 1 : buy] if opened else []
-            clicked = {a for a in page if a not in NOT_OPTIONS}
+            clicked = {a for a in page if kind(a) == "option"}
             short += len(clicked) < len(goals[parse_task_id(e["task"])[1]]["goal_options"])
         print(f"| {folder} | {bought} | {short} | {short / max(bought, 1):.2f} | {capped} |")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import get_args
 
 import typer
 from rich.console import Console
@@ -12,7 +13,7 @@ from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.config import ConfigError
-from mctsep.core.sampling import draw
+from mctsep.core.sampling import TaskSample, draw
 
 console = Console()
 
@@ -65,7 +66,7 @@ def search(
     from mctsep.envs import registry
     from mctsep.provenance import claim, search_settings
 
-    if sample not in ("first", "stratified", "uniform"):
+    if sample not in ("first", *get_args(TaskSample)):
         raise ConfigError(f"--sample {sample!r}: choose 'first', 'stratified' or 'uniform'")
     cfg = build_config(config, preset, sets, env=env, flags={
         "env.data_path": data, "env.mode": mode, "policy.model": model,

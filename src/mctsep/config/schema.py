@@ -14,6 +14,7 @@ from typing import Any, Literal
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from mctsep.core.errors import ConfigError  # noqa: F401  (re-exported)
+from mctsep.core.sampling import TaskSample
 
 
 class Section(BaseModel):
@@ -288,7 +289,7 @@ class LoopConfig(Section):
     search_split: str = Field("train", description="Split searched each iteration.")
     search_tasks: int = Field(10, ge=1, description=(
         "Tasks searched per iteration (a fresh seeded sample each, drawn as task_sample says)."))
-    task_sample: Literal["stratified", "uniform"] = Field("stratified", description=(
+    task_sample: TaskSample = Field("stratified", description=(
         "How the expert and search tasks are drawn from their splits: 'stratified' spreads them "
         "evenly over task types; 'uniform' keeps the split's proportions, for an evaluation that "
         "draws its tasks that way (WebShop's test goals: 81% fashion in the first 200, where a "

@@ -32,22 +32,27 @@ _NOT_INPUTS = {"checkpoint_steps", "threads", "logging_steps"}
 
 @dataclass(frozen=True)
 class Checkpoints:
-    """Where a stage keeps its checkpoints, and the one it resumes from (None: step 0)."""
+    """Where a stage keeps its checkpoints (None: checkpoints are off), and the one it resumes
+    from (None: step 0)."""
 
-    folder: Path
+    folder: Path | None
     resume_from: str | None
+    every: int | None = None
 
-    def trainer_args(self, config: TrainConfig) -> dict[str, Any]:
-        """TrainingArguments that save into ``folder`` (or nothing, without checkpoint_steps)."""
-        if not config.checkpoint_steps:
-            return {"save_strategy": "no"}
+    def trainer_args(self) -> dict[str, Any]:
+        """TrainingArguments that save into ``folder`` (none: trainer_setup's save nothing)."""
+        if self.folder is None:
+            return {}
         return {"output_dir": str(self.folder), "save_strategy": "steps",
-                "save_steps": config.checkpoint_steps, "save_total_limit": 1}
+                "save_steps": self.every, "save_total_limit": 1}
 
     @contextmanager
     def kept_until_done(self) -> Iterator[None]:
         """Around a stage: on success the checkpoints go; on failure they stay where one is
         complete (the stage resumes from it), else they go too (nothing half-written stays)."""
+        if self.folder is None:
+            yield
+            return
         try:
             yield
         except BaseException:
@@ -55,6 +60,15 @@ class Checkpoints:
                 shutil.rmtree(self.folder, ignore_errors=True)
             raise
         shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def for_stage(out: Path, rows: Sequence[Any], config: TrainConfig, **inputs: Any) -> Checkpoints:
+    """The checkpoints of the stage writing ``out`` (SFT or DPO); without
+    ``train.checkpoint_steps`` none, and the rows are not even digested."""
+    if not config.checkpoint_steps:
+        return Checkpoints(None, None)
+    found = open_checkpoints(out, inputs_digest(rows, config, **inputs))
+    return Checkpoints(found.folder, found.resume_from, config.checkpoint_steps)
 
 
 def inputs_digest(rows: Sequence[Any], config: TrainConfig, **inputs: Any) -> str:

@@ -258,8 +258,7 @@ def train_dpo(
     dataset = vision.vision_dataset(clean) if visual else Dataset.from_list(clean)
 
     out = Path(out)
-    saved = checkpoints.open_checkpoints(out, checkpoints.inputs_digest(
-        rows, config, stage="dpo", base=base, adapter=adapter))
+    saved = checkpoints.for_stage(out, rows, config, stage="dpo", base=base, adapter=adapter)
     with (saved.kept_until_done(), output.staged_dir(out) as stage,
           trainer_setup.quiet_threads(config.threads)):
         work = stage / ".work"
@@ -272,7 +271,7 @@ def train_dpo(
                 config.dpo_learning_rate or config.learning_rate,
                 config.dpo_epochs,
             )
-            | saved.trainer_args(config),
+            | saved.trainer_args(),
             beta=config.beta,
             loss_type=[config.loss_type],
             precompute_ref_log_probs=config.precompute_reference,

@@ -178,14 +178,13 @@ def train_sft(
     dataset = vision.vision_dataset(clean) if kind == "vision" else Dataset.from_list(clean)
 
     out = Path(out)
-    saved = checkpoints.open_checkpoints(out, checkpoints.inputs_digest(
-        rows, config, stage="sft", base=base, adapter=adapter))
+    saved = checkpoints.for_stage(out, rows, config, stage="sft", base=base, adapter=adapter)
     with (saved.kept_until_done(), output.staged_dir(out) as stage,
           trainer_setup.quiet_threads(config.threads)):
         work = stage / ".work"
         args = SFTConfig(
             **trainer_setup.trainer_args(config, work, device, dtype, config.learning_rate)
-            | saved.trainer_args(config),
+            | saved.trainer_args(),
             # prompt-completion: TRL masks the prompt; messages: our labels are used as they are
             completion_only_loss=True if kind != "messages" else None,
             packing=False,

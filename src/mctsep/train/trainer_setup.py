@@ -43,7 +43,7 @@ def trainer_args(
         "fp16": False,
         "use_cpu": device.type == "cpu",
         # the final adapter is written by us; train.checkpoint_steps adds resumable states
-        # outside the staged output (train/checkpoints.py)
+        # outside the staged output (train/checkpoints.py overrides output_dir and this)
         "save_strategy": "no",
         "report_to": "none",
         "disable_tqdm": True,
