@@ -39,6 +39,10 @@ loop:
   expert_split: train
   expert_tasks: 200
   search_split: train
+  # uniform, not the default stratified: training goals in the test split's proportions (81%
+  # fashion, 90% ask for 2+ options). The first run drew stratified goals (20% per category)
+  # and SFT on B learnt to buy before clicking every option (results/2026-12-19-webshop-cpu/)
+  task_sample: uniform
   # 24 goals (the first start's) searched in 6 min (28 s a tree) but gave |B| = 9, |P| = 14: too
   # few rows to move an agent imitating 200 walkthroughs; 200 goals cost ~1.6 h
   search_tasks: 200

@@ -41,6 +41,7 @@ from mctsep.core.sampling import draw, stratified
 from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import make_env, slug_of, task_source
+from mctsep.reference import DEFAULT_MODEL
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import expert_data
 
@@ -332,7 +333,7 @@ class Pipeline:
         policy = self._policy(adapter, proposals=proposals)
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
         spec = registry.get(self.cfg.env.name)
-        meta = {"model": self.cfg.policy.model or "SmolLM2-135M-Instruct",
+        meta = {"model": self.cfg.policy.model or DEFAULT_MODEL,
                 "adapter": str(adapter) if adapter else None, "stage": label,
                 "env": self.cfg.env.name, "mode": spec.mode(self.cfg.env.mode),
                 "split": self.cfg.loop.eval_split, "metric": spec.metric,

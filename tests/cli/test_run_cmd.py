@@ -45,8 +45,9 @@ def test_the_eval_after_sft_on_b_is_a_row_before_the_iterations_final_one(
                                          "after MCTS-EP iteration 1"]
     sft, final = got[2], got[3]
     assert sft["success"] == "0.67" and final["success"] == "0.83"
-    # B, P and the preference accuracy belong to the iteration's end, after DPO
-    assert (sft["|B|"], sft["|P|"], sft["held-out pref. acc."]) == ("-", "-", "-")
+    # SFT on B has trained on B; P and its preference accuracy belong to the end, after DPO
+    assert sft["|B|"] == final["|B|"] != "-"
+    assert (sft["|P|"], sft["held-out pref. acc."]) == ("-", "-")
     assert final["|P|"] != "-"
 
 

@@ -13,6 +13,7 @@ from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
 from mctsep.config import ConfigError
 from mctsep.core.atomic import atomic_open
+from mctsep.reference import DEFAULT_MODEL
 
 if TYPE_CHECKING:
     from mctsep.config import RunConfig
@@ -81,7 +82,7 @@ def _play(
     with console.status("loading the policy"):
         policy = make_policy(cfg.policy)
     game = spec.engine(cfg.env.max_steps, cfg.env.mode)
-    meta = {"model": cfg.policy.model or "SmolLM2-135M-Instruct", "adapter": cfg.policy.adapter,
+    meta = {"model": cfg.policy.model or DEFAULT_MODEL, "adapter": cfg.policy.adapter,
             "env": cfg.env.name, "mode": spec.mode(cfg.env.mode), "split": split,
             "decode": decode, "metric": spec.metric}
     wins = 0

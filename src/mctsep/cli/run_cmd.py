@@ -169,16 +169,18 @@ def timings_table(root: Path) -> Table:
 
 
 def _search_cells(run: Run, stage: Stage) -> tuple[str, str, str]:
-    """|B|, |P| and held-out preference accuracy of an iteration's final stage; "-" elsewhere
-    (before DPO, the pairs have not been trained on yet). The "w/o B" row trained on no B but
-    on iteration 1's P, with its own held-out accuracy (from the expert-SFT adapter)."""
+    """|B|, |P| and held-out preference accuracy of the data a stage was trained on: an
+    iteration's final stage shows all three; its row after SFT on B (the "w/o DPO" ablation)
+    shows only |B|, since P has not been trained on yet; the "w/o B" row trained on no B but on
+    iteration 1's P, with its own held-out accuracy (from the expert-SFT adapter)."""
     it = next((i for i in run.iterations if i.index == stage.iteration), None)
-    if stage.without_b:
-        p = "-" if it is None or it.p is None else str(it.p)
-        return "-", p, _held_out_accuracy(run.without_b.preference if run.without_b else None)
-    if it is None or it.index == 0 or stage.before_dpo:
+    if it is None or it.index == 0:
         return "-", "-", "-"
     b, p = ("-" if n is None else str(n) for n in (it.b, it.p))
+    if stage.without_b:
+        return "-", p, _held_out_accuracy(run.without_b.preference if run.without_b else None)
+    if stage.before_dpo:
+        return b, "-", "-"
     return b, p, _held_out_accuracy(it.preference)
 
 
