@@ -58,7 +58,7 @@ def run_args(model: Path) -> list[str]:
             # tiny model's prior favours the one-token "look" and the search never reaches the
             # key (P empty), and scoring is not what this test is about
             "--set", "train.max_steps=3", "--set", "train.learning_rate=0.005",
-            "--set", "policy.action_score=mean"]
+            "--set", "policy.action_score=mean", "--set", "train.checkpoint_steps=2"]
 
 
 def test_a_run_killed_at_every_point_resumes_to_the_uninterrupted_folder(

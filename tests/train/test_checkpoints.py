@@ -104,6 +104,33 @@ def test_a_stage_that_fails_before_its_first_save_leaves_nothing(
             raise RuntimeError("killed before any checkpoint")
 
     with pytest.raises(RuntimeError, match="killed"):
-        train_sft(base_model, sft_rows(), tmp_path / "sft", tiny_config(max_steps=4),
-                  callbacks=[Boom()])
+        train_sft(base_model, sft_rows(), tmp_path / "sft",
+                  tiny_config(max_steps=4, checkpoint_steps=2), callbacks=[Boom()])
     assert list(tmp_path.iterdir()) == []
+
+
+class _KillAtEnd(TrainerCallback):
+    """Raises as a kill would once the last step is done, before the adapter is saved."""
+
+    def on_train_end(self, args, state, control, **kwargs):
+        raise KeyboardInterrupt
+
+
+def test_a_sft_killed_after_its_last_step_ends_as_an_unbroken_one(
+    base_model: Path, tmp_path: Path
+) -> None:
+    """Two rows a step over six rows is three steps an epoch, so the last step (4) falls inside
+    the second epoch. A Trainer resumed from a checkpoint of its last step trains one step more
+    (its on_train_begin clears the restored should_training_stop; found by
+    tests/reliability/test_kill_and_resume.py with checkpoints on), so none is kept of the last
+    step: the stage resumes from step 2 and trains steps 3 and 4 again."""
+    config = tiny_config(batch_size=2, max_steps=4, checkpoint_steps=2)
+    train_sft(base_model, sft_rows(), tmp_path / "unbroken" / "sft", config)
+    out = tmp_path / "killed" / "sft"
+    with pytest.raises(KeyboardInterrupt):
+        train_sft(base_model, sft_rows(), out, config, callbacks=[_KillAtEnd()])
+    (kept,) = _checkpoint_folders(out.parent)
+    assert [p.name for p in kept.glob("checkpoint-*")] == ["checkpoint-2"]
+    resumed = train_sft(base_model, sft_rows(), out, config)
+    assert resumed.steps == 4
+    assert _same_weights(out, tmp_path / "unbroken" / "sft")

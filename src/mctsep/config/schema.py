@@ -257,11 +257,10 @@ class TrainConfig(Section):
         "Recompute activations in backward: needed for 8B models at 2048 tokens; on a CPU with "
         "a small model it only costs time."))
     logging_steps: int = Field(1, ge=1)
-    checkpoint_steps: int | None = Field(None, ge=1, description=(
+    checkpoint_steps: int | None = Field(10, ge=1, description=(
         "Save the trainer's state every N optimizer steps beside the stage's output, so that a "
-        "killed stage resumes from there (None: no checkpoints; a kill restarts the stage). "
-        "Off by default until a whole run killed mid-stage is shown to resume to the same "
-        "adapters (docs/reliability.md)."))
+        "killed stage resumes from there to the adapter an unbroken stage writes "
+        "(docs/reliability.md); None: no checkpoints, a kill restarts the stage."))
     seed: int = 0
     device: Literal["auto", "cpu", "cuda"] = "auto"
     dtype: Literal["auto", "float32", "bfloat16"] = Field("auto", description=(

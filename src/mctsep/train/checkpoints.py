@@ -10,7 +10,8 @@ is removed once the stage's adapter is in place, or when the stage fails before 
 Run archives leave it out (dot folders): a stage resumes on the machine that checkpointed it.
 
 Hand-written around the Trainer's own ``save_strategy`` / ``resume_from_checkpoint`` only for
-the two things it does not do: a stable folder outside the staged output, and the input check.
+the three things it does not do: a stable folder outside the staged output, the input check,
+and no checkpoint of the last step (resumed from there, the Trainer trains one step more).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from transformers import TrainerCallback
 
 from mctsep.config import TrainConfig
 
@@ -46,6 +49,12 @@ class Checkpoints:
         return {"output_dir": str(self.folder), "save_strategy": "steps",
                 "save_steps": self.every, "save_total_limit": 1}
 
+    def callbacks(self, given: Sequence[TrainerCallback] | None) -> list[TrainerCallback] | None:
+        """The Trainer's callbacks: ``given``, and with checkpoints on, the one that keeps the
+        last step out of them."""
+        found = [*(given or ()), *([_NoLastStepCheckpoint()] if self.folder else [])]
+        return found or None
+
     @contextmanager
     def kept_until_done(self) -> Iterator[None]:
         """Around a stage: on success the checkpoints go; on failure they stay where one is
@@ -62,9 +71,23 @@ class Checkpoints:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
+class _NoLastStepCheckpoint(TrainerCallback):
+    """Vetoes the checkpoint the Trainer saves at the last step (``save_strategy: steps`` always
+    saves there). A Trainer resumed from its last step trains one step more wherever that step
+    falls inside an epoch: ``on_train_begin`` clears the restored ``should_training_stop`` and
+    the stop is checked only after a step. A stage killed after its last step resumes from the
+    checkpoint before, at the cost of the steps between."""
+
+    def on_step_end(self, args: Any, state: Any, control: Any, **kwargs: Any) -> Any:
+        if state.global_step >= state.max_steps:
+            control.should_save = False
+        return control
+
+
 def for_stage(out: Path, rows: Sequence[Any], config: TrainConfig, **inputs: Any) -> Checkpoints:
     """The checkpoints of the stage writing ``out`` (SFT or DPO); without
-    ``train.checkpoint_steps`` none, and the rows are not even digested."""
+    ``train.checkpoint_steps`` none, and the rows are not even digested. Rows are JSON (a vision
+    row names its frames by content-addressed paths), so the digest is the same in any process."""
     if not config.checkpoint_steps:
         return Checkpoints(None, None)
     found = open_checkpoints(out, inputs_digest(rows, config, **inputs))

@@ -284,7 +284,7 @@ def train_dpo(
                 train_dataset=dataset,
                 processing_class=tokenizer,
                 peft_config=peft_config,
-                callbacks=trainer_setup.callbacks_list(callbacks),
+                callbacks=saved.callbacks(callbacks),
             )
         )
         del model  # the trainer holds it; MergedStartReference.save frees it before reloading

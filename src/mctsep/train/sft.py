@@ -196,7 +196,7 @@ def train_sft(
                 train_dataset=dataset,
                 processing_class=tokenizer,
                 peft_config=peft_config,
-                callbacks=trainer_setup.callbacks_list(callbacks),
+                callbacks=saved.callbacks(callbacks),
             )
         )
         trainer.train(resume_from_checkpoint=saved.resume_from)

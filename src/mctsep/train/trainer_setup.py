@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import gc
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import torch
-from transformers import TrainerCallback
 
 from mctsep.config import TrainConfig
 
@@ -86,5 +85,3 @@ def release(*objects: Any) -> None:
         torch.cuda.empty_cache()
 
 
-def callbacks_list(callbacks: Sequence[TrainerCallback] | None) -> list[TrainerCallback] | None:
-    return list(callbacks) if callbacks else None
