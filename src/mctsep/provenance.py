@@ -30,8 +30,9 @@ _POLICY_LEFT_OUT = {"model", "adapter", "critic_model", "device"}
 _HF_LEFT_OUT = {"cache_entries", "cache_mb"}
 # Search fields that change how fast a tree is built, never the tree.
 _SEARCH_LEFT_OUT = {"memoise"}
-# Training fields that change how a stage survives a kill, never what it trains.
-_TRAIN_LEFT_OUT = {"checkpoint_steps"}
+# Training fields that change how a stage survives a kill or how fast it runs, never what it
+# trains.
+_TRAIN_LEFT_OUT = {"checkpoint_steps", "dpo_shared_prompt"}
 
 
 def _search(cfg: RunConfig) -> dict[str, Any]:

@@ -253,6 +253,9 @@ class TrainConfig(Section):
         "Compute pi_ref's log-probs of every DPO row once, before training (TRL's "
         "precompute_ref_log_probs). Needs reference 'start' or 'start_copy' when DPO starts "
         "from an adapter."))
+    dpo_shared_prompt: bool = Field(True, description=(
+        "Run each DPO pair's common prompt once (train/shared_prompt.py): the same loss and "
+        "gradients as TRL's two full rows, at about half the cost of a long prompt."))
     gradient_checkpointing: bool = Field(True, description=(
         "Recompute activations in backward: needed for 8B models at 2048 tokens; on a CPU with "
         "a small model it only costs time."))

@@ -30,7 +30,7 @@ from transformers import TrainerCallback
 from mctsep.config import TrainConfig
 
 # Fields that change how a stage is run, never what it trains (a checkpoint of them is valid).
-_NOT_INPUTS = {"checkpoint_steps", "threads", "logging_steps"}
+_NOT_INPUTS = {"checkpoint_steps", "threads", "logging_steps", "dpo_shared_prompt"}
 
 
 @dataclass(frozen=True)

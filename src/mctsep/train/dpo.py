@@ -30,7 +30,8 @@ set the trainer up. TRL computes no reference log-probs up front for vision rows
 from __future__ import annotations
 
 import shutil
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,7 @@ from mctsep.core.errors import TrainError
 from mctsep.train import checkpoints, lora, output, trainer_setup, vision
 from mctsep.train.output import TrainResult
 from mctsep.train.rows import Message, chat_ids, check_messages, fit_prompt_rows, require_rows
+from mctsep.train.shared_prompt import labels_only_lm_head, shared_prompt_forward
 
 
 def clean_dpo_rows(rows: Sequence[Any]) -> list[dict[str, Any]]:
@@ -215,6 +217,20 @@ def reference_for(
     return REFERENCES[config.reference](config, base, dtype, adapter, language_only)
 
 
+@contextmanager
+def _prompt_forward(model: Any, shared: bool) -> Iterator[None]:
+    """Around the DPOTrainer's life, with ``train.dpo_shared_prompt``: each pair's prompt run
+    once, on the backbone TRL's fused LM head calls (the causal LM's ``base_model``; TRL's LoRA
+    goes into its layers in place, so it is the same module before and after the trainer wraps
+    it), and the LM head run on the completion tokens only."""
+    if not shared:
+        yield
+        return
+    causal = model.get_base_model() if hasattr(model, "get_base_model") else model
+    with shared_prompt_forward(causal.base_model), labels_only_lm_head():
+        yield
+
+
 def train_dpo(
     base_model: str | Path | None,
     rows: Sequence[dict[str, Any]],
@@ -276,21 +292,23 @@ def train_dpo(
             loss_type=[config.loss_type],
             precompute_ref_log_probs=config.precompute_reference,
         )
-        trainer = trainer_setup.quiet(
-            DPOTrainer(
-                model=model,
-                ref_model=None,
-                args=args,
-                train_dataset=dataset,
-                processing_class=tokenizer,
-                peft_config=peft_config,
-                callbacks=saved.callbacks(callbacks),
+        # TRL computes the reference log-probs in its constructor, and trains in train()
+        with _prompt_forward(model, config.dpo_shared_prompt and not visual):
+            trainer = trainer_setup.quiet(
+                DPOTrainer(
+                    model=model,
+                    ref_model=None,
+                    args=args,
+                    train_dataset=dataset,
+                    processing_class=tokenizer,
+                    peft_config=peft_config,
+                    callbacks=saved.callbacks(callbacks),
+                )
             )
-        )
-        del model  # the trainer holds it; MergedStartReference.save frees it before reloading
-        reference.after_init(trainer)
-        reference.freeze(trainer)
-        trainer.train(resume_from_checkpoint=saved.resume_from)
+            del model  # the trainer holds it; MergedStartReference.save frees it before reloading
+            reference.after_init(trainer)
+            reference.freeze(trainer)
+            trainer.train(resume_from_checkpoint=saved.resume_from)
         shutil.rmtree(work, ignore_errors=True)
         info = {
             "base_model": str(base),
