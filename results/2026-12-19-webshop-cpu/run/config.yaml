@@ -86,6 +86,7 @@ train:
   precompute_reference: true
   gradient_checkpointing: false
   logging_steps: 1
+  checkpoint_steps: null
   seed: 0
   device: auto
   dtype: auto
@@ -98,6 +99,7 @@ loop:
   expert_tasks: 200
   search_split: train
   search_tasks: 200
+  task_sample: stratified
   unseen_search_tasks: true
   eval_split: test
   eval_limit: 200
