@@ -31,7 +31,7 @@ from typing import Any
 import yaml
 
 from mctsep.archive import pack, round_adapter
-from mctsep.config import ConfigError, RunConfig
+from mctsep.config import DEFAULT_MODEL, ConfigError, RunConfig
 from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.errors import TrainError
@@ -41,7 +41,6 @@ from mctsep.core.sampling import draw, stratified
 from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
 from mctsep.envs.registry import make_env, slug_of, task_source
-from mctsep.reference import DEFAULT_MODEL
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import expert_data
 

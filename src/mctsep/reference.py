@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 from rich.table import Table
 
 from mctsep.archive import ADAPTER_FILE, MANIFEST, ArchiveError, is_archive, unpack
-from mctsep.config import RunConfig
+from mctsep.config import DEFAULT_MODEL, RunConfig
 from mctsep.core.errors import UserError
 from mctsep.core.files import read_json
 from mctsep.core.layout import RunLayout
@@ -40,7 +40,6 @@ Say = Callable[[str], None]
 LIVE = "this demo"  # how the table names the demo's own rows beside a reference run's
 FOLDER = "reference"  # <demo run>/reference/<name>/: the unpacked adapters and their evaluations
 CONFIG_FILE = "adapter_config.json"
-DEFAULT_MODEL = "SmolLM2-135M-Instruct"  # policy.model None: the embedded default
 # The environments whose adapters play an environment's games: its own first, then those on the
 # same engine with the same prompts (ALFWorld's real games train what the generated ones test).
 TRAINED_ON: dict[str, tuple[str, ...]] = {"generated": ("generated", "alfworld")}

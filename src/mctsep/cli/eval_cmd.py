@@ -11,9 +11,8 @@ from rich.markdown import Markdown
 
 from mctsep.cli.options import CONFIG, MODE, SET, build_config
 from mctsep.cli.progress import task_progress
-from mctsep.config import ConfigError
+from mctsep.config import DEFAULT_MODEL, ConfigError
 from mctsep.core.atomic import atomic_open
-from mctsep.reference import DEFAULT_MODEL
 
 if TYPE_CHECKING:
     from mctsep.config import RunConfig

@@ -11,6 +11,7 @@ from mctsep.config.presets import (
     train_preset,
 )
 from mctsep.config.schema import (
+    DEFAULT_MODEL,
     ConfigError,
     EnvConfig,
     HFConfig,
@@ -24,6 +25,7 @@ from mctsep.config.schema import (
 )
 
 __all__ = [
+    "DEFAULT_MODEL",
     "RUN_PRESETS",
     "SEARCH_PRESETS",
     "TRAIN_PRESETS",

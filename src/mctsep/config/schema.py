@@ -77,6 +77,10 @@ JSON_REPLY_BACKENDS = ("vlm",)
 HF_KEYS_MOVED = ("cache_entries", "cache_mb", "scoring", "score_batch")
 
 
+# The name a run records for its model where policy.model is None: the embedded default.
+DEFAULT_MODEL = "SmolLM2-135M-Instruct"
+
+
 class PolicyConfig(Section):
     backend: str = Field("hf", description=(
         "Which policy/backends package runs the model (mctsep.policy.factory.BACKENDS): 'hf' "
