@@ -259,7 +259,7 @@ class TrainConfig(Section):
         "from an adapter."))
     dpo_shared_prompt: bool = Field(True, description=(
         "Run each DPO pair's common prompt once (train/shared_prompt.py): the same loss and "
-        "gradients as TRL's two full rows, at about half the cost of a long prompt."))
+        "gradients as TRL's two full rows, faster on long prompts (docs/speed.md)."))
     gradient_checkpointing: bool = Field(True, description=(
         "Recompute activations in backward: needed for 8B models at 2048 tokens; on a CPU with "
         "a small model it only costs time."))

@@ -7,8 +7,8 @@ every training step is the same prompt run twice. A causal model's hidden states
 token where two rows differ depend only on the tokens before it, so this wrapper of the model's
 backbone runs each pair's common prefix once, repeats its K/V cache for the two rows and runs only
 their suffixes. Gradients flow through the cache into the shared prefix, so log-probs, loss and
-gradients are the plain forward's up to float rounding (tests/train/test_shared_prompt.py), at
-about half the cost (benchmarks/dpo_speed.py).
+gradients are the plain forward's up to float rounding (tests/train/test_shared_prompt.py);
+benchmarks/dpo_speed.py measured the reference pass 2.2x and a whole stage 1.44x faster.
 
 Written by hand: TRL 1.16 has no prefix sharing (its padding-free mode is disabled), and it calls
 the backbone from its fused LM head (``trl.trainer.utils.add_fused_lm_head``), so wrapping the

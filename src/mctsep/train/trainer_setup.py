@@ -83,5 +83,3 @@ def release(*objects: Any) -> None:
     gc.collect()
     if torch.cuda.is_available():
         torch.cuda.empty_cache()
-
-
