@@ -66,8 +66,10 @@ def search(
     from mctsep.envs import registry
     from mctsep.provenance import claim, search_settings
 
-    if sample not in ("first", *get_args(TaskSample)):
-        raise ConfigError(f"--sample {sample!r}: choose 'first', 'stratified' or 'uniform'")
+    choices = ("first", *get_args(TaskSample))
+    if sample not in choices:
+        *others, last = (repr(c) for c in choices)
+        raise ConfigError(f"--sample {sample!r}: choose {', '.join(others)} or {last}")
     cfg = build_config(config, preset, sets, env=env, flags={
         "env.data_path": data, "env.mode": mode, "policy.model": model,
         "policy.adapter": adapter, "policy.dtype": dtype, "search.seed": seed,
