@@ -84,6 +84,7 @@ train:
   loss_type: sigmoid
   reference: start
   precompute_reference: true
+  dpo_shared_prompt: true
   gradient_checkpointing: false
   logging_steps: 1
   checkpoint_steps: 10
