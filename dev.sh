@@ -30,16 +30,21 @@ if [ "${1:-}" = "test" ] && ! command -v chromium >/dev/null 2>&1 && [ "$(id -u)
   apt-get update -qq >/dev/null && apt-get install -y -qq chromium >/dev/null
 fi
 
-# ALFWorld games: use $ALFWORLD_DATA when set, else unpack ../shared/alfworld once into a cache.
+# ALFWorld games: use $ALFWORLD_DATA when set, else unpack ../shared/alfworld once into a cache;
+# a checkout with no ../shared beside it (a clone in /tmp) uses the cache an earlier set-up left.
+cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/alfworld"
 if [ -z "${ALFWORLD_DATA:-}" ] && [ -d "$here/../shared/alfworld" ]; then
-  cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/alfworld"
   "$venv/bin/mctsep" data unpack "$here/../shared/alfworld" "$cache" >&2
   export ALFWORLD_DATA="$cache"
+elif [ -z "${ALFWORLD_DATA:-}" ] && [ -d "$cache" ]; then
+  export ALFWORLD_DATA="$cache"
 fi
-# WebShop's small set: use $WEBSHOP_DATA when set, else lay out ../shared/webshop once in a cache.
+# WebShop's small set: the same, from ../shared/webshop.
+cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/webshop"
 if [ -z "${WEBSHOP_DATA:-}" ] && [ -d "$here/../shared/webshop" ]; then
-  cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/webshop"
   "$venv/bin/mctsep" data unpack-webshop "$here/../shared/webshop" "$cache" >&2
+  export WEBSHOP_DATA="$cache"
+elif [ -z "${WEBSHOP_DATA:-}" ] && [ -d "$cache" ]; then
   export WEBSHOP_DATA="$cache"
 fi
 
