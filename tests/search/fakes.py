@@ -60,6 +60,10 @@ class FakeEnv:
     def actions(self) -> list[str]:
         return sorted(GRAPH[self.node])
 
+    def idle_actions(self) -> list[str]:
+        """``envs.base.IdleActions``: "look" goes nowhere."""
+        return [a for a in self.actions() if GRAPH[self.node][a] == self.node]
+
     def snapshot(self) -> Snapshot:
         return Snapshot(self.task, tuple(self.prefix), (self.node, self.steps))
 

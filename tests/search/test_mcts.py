@@ -159,6 +159,23 @@ def test_nothing_happens_and_terminal_losses_are_handled() -> None:
     assert by_action["go b"].expanded is False and not by_action["go b"].children
 
 
+def test_skip_idle_keeps_self_loops_out_of_the_tree_and_its_rollouts() -> None:
+    # A policy that copies its last "look" spends every rollout on it and never wins; told
+    # which actions go nowhere, the search offers the next best and finds the door.
+    weights = {"look": 9.0, **GOOD}
+    looped, _, _ = run(weights, exclude_actions=(), width=1, max_moves=3)
+    skipped, _, _ = run(weights, exclude_actions=(), width=1, max_moves=3, skip_idle=True)
+
+    def actions(tree: Tree) -> set[str]:
+        seen = {n.action for n in tree.nodes if n.action is not None}
+        return seen | {a for n in tree.nodes for r in n.rollouts for a in r.actions}
+
+    assert "look" in actions(looped) and looped.stats["won"] == 0.0
+    assert "look" not in actions(skipped) and skipped.stats["won"] == 1.0
+    assert all("look" not in n.candidates for n in skipped.nodes)
+    assert all("look" not in c for n in skipped.nodes for r in n.rollouts for c in r.candidates)
+
+
 def test_width_limits_children_and_renormalises_priors() -> None:
     tree, _, _ = run(MISLEADING, width=2, exclude_actions=())
     for node in tree.nodes:

@@ -49,6 +49,7 @@ INTRODUCED: dict[str, Any] = {
     "loop.eval_without_b": False,
     "loop.eval_text_proposals": None,
     "loop.task_sample": "stratified",
+    "search.skip_idle": False,
 }
 
 

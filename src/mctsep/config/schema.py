@@ -201,6 +201,12 @@ class SearchConfig(Section):
         "runs `simulations` simulations). Configs before 2026-12-17 call it max_steps."))
     exclude_actions: tuple[str, ...] = Field(("help",), description=(
         "Admissible commands never offered to the policy."))
+    skip_idle: bool = Field(False, description=(
+        "Never offer, in the tree or its rollouts, an action the environment declares idle "
+        "(envs.base.IdleActions; WebShop: an option already selected), so a rollout that would "
+        "copy its last click spends its horizon on the next action instead (ours; the paper "
+        "does not say). Evaluation always offers every admissible action. Off by default so "
+        "earlier runs resume as they ran; results/2026-12-20-webshop-uniform/ measures it."))
     seed: int = Field(0, description="Seed for sampled expansion (per task: seed and task id).")
     memoise: bool = Field(True, description=(
         "Ask the model once per state and tree: a rollout through a state already decided reuses "

@@ -27,6 +27,7 @@ __all__ = [
     "Env",
     "EnvError",
     "FreeText",
+    "IdleActions",
     "Observation",
     "Oracle",
     "Snapshot",
@@ -69,6 +70,22 @@ class FreeText(Protocol):
 
     def free_text(self) -> str | None:
         """The free-text action form the current page accepts (``"search[{}]"``), or None."""
+        ...
+
+
+@runtime_checkable
+class IdleActions(Protocol):
+    """An environment that can tell which admissible actions would change nothing but the step
+    count (WebShop: clicking an option value that is already selected).
+
+    Such a click is a self-loop of the search: its child is its parent's state one step later,
+    and a greedy rollout that copies its last click spends the whole horizon on it. WebShop's
+    text mode does not show which options are selected, so the model cannot see the loop; the
+    engine can (``search.skip_idle``).
+    """
+
+    def idle_actions(self) -> list[str]:
+        """The admissible actions (a subset of ``actions()``) that leave the state unchanged."""
         ...
 
 

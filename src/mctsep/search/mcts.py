@@ -35,7 +35,7 @@ from typing import Any, Literal
 
 from mctsep.config import SearchConfig
 from mctsep.core.state import State
-from mctsep.envs.base import Env, Task
+from mctsep.envs.base import Env, IdleActions, Task
 from mctsep.policy.base import Describer, GenerativePolicy, Policy, greedy
 from mctsep.policy.memo import Memo
 from mctsep.search.candidates import free_text_form, with_proposals
@@ -394,6 +394,8 @@ class MCTS:
         """The environment's actions in ``state`` (the engine is in it), plus the policy's own
         where the page takes free text (``search.candidates``)."""
         excluded = set(self.cfg.exclude_actions)
+        if self.cfg.skip_idle and isinstance(self.env, IdleActions):
+            excluded |= set(self.env.idle_actions())
         offered = [a for a in self.env.actions() if a not in excluded]
         form = free_text_form(self.env)
         if form is None or not self._writes:

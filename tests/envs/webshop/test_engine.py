@@ -10,7 +10,7 @@ import pytest
 
 from mctsep.core.errors import EnvError
 from mctsep.core.types import Snapshot
-from mctsep.envs.base import Env, FreeText
+from mctsep.envs.base import Env, FreeText, IdleActions
 from mctsep.envs.webshop.engine import WebShopEnv, parse_action, world
 from mctsep.envs.webshop.goals import WebShopTasks
 from mctsep.envs.webshop.pages import ITEM, RESULTS, SEARCH, SUB
@@ -174,6 +174,25 @@ def test_step_cap(webshop_data: Path, tasks) -> None:
     with pytest.raises(RuntimeError, match="episode ended"):
         env.step("click[buy now]")
     assert WebShopEnv(data_path=webshop_data).max_steps == 15
+
+
+def test_idle_actions_are_the_options_already_selected(env: WebShopEnv, tasks) -> None:
+    assert isinstance(env, IdleActions)
+    env.reset(tasks[1])
+    assert env.idle_actions() == []  # the search page
+    env.step(query(tasks[1]))
+    assert env.idle_actions() == []  # a results page: every click goes somewhere
+    env.step("click[b09qcp4579]")
+    assert env.idle_actions() == []  # nothing selected yet
+    env.step("click[blue]")
+    assert env.idle_actions() == ["click[blue]"]
+    page = env.page
+    env.step("click[blue]")
+    assert env.page == page  # idle indeed: only the step count moved
+    env.step("click[black]")  # the same group: blue is a choice again
+    env.step("click[small]")
+    assert sorted(env.idle_actions()) == ["click[black]", "click[small]"]
+    assert set(env.idle_actions()) <= set(env.actions())
 
 
 def test_buying_the_goal_product_with_its_options_wins(env: WebShopEnv, tasks) -> None:

@@ -210,6 +210,9 @@ def _item(state: PageState, clickable: Clickable, name: str) -> Outcome | None:
                                        visited=visited, sub_page=None), None)
 
 
+BUY_NOW = "click[buy now]"
+
+
 @dataclass(frozen=True, slots=True)
 class _Fast:
     """A snapshot's exact state: the page, the step count, whether the episode ended."""
@@ -283,6 +286,23 @@ class WebShopEnv:
         if has_search_bar(self._state):
             return [search_action(self._require_view().instruction_text)]
         return click_actions(self._state, self._require_view())
+
+    def idle_actions(self) -> list[str]:
+        """``envs.base.IdleActions``: the clicks whose next page state is this one (an option
+        value already selected), found by running WebShop's transition on the plain-data page
+        state; a search is never idle (it draws a new results page), nor Buy Now (it ends the
+        episode; skipped before its reward is computed)."""
+        if self._done or has_search_bar(self._state):
+            return []
+        goal, view = self._require_goal(), self._require_view()
+        idle = []
+        for action in self.actions():
+            if action == BUY_NOW:
+                continue
+            outcome = transition(self.world, goal, view, self._state, action)
+            if outcome is not None and outcome.reward is None and outcome.state == self._state:
+                idle.append(action)
+        return idle
 
     def search_bar(self) -> bool:
         """True where ``search[<any keywords>]`` is admissible (the search page)."""
