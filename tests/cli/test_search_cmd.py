@@ -46,3 +46,21 @@ def test_batch_tasks_writes_the_trees_and_rows_of_a_one_by_one_search(
     assert trees(tmp_path / "three") == trees(tmp_path / "one") != {}
     for rows in ("sft.jsonl", "dpo.jsonl"):
         assert (tmp_path / "three" / rows).read_text() == (tmp_path / "one" / rows).read_text()
+
+
+def test_task_picks_tasks_by_id_and_names_an_unknown_one(
+    base_model: Path, tmp_path: Path, capsys
+) -> None:
+    from mctsep.envs import registry
+
+    pool = registry.task_source("generated", None).tasks("train")
+    wanted = [pool[4].id, pool[1].id]
+    common = ["search", "--env", "generated", "--split", "train", "--preset", "tiny",
+              "--set", "search.max_moves=1", "--model", str(base_model)]
+    assert main([*common, "--task", wanted[0], "--task", wanted[1], "--task", wanted[0],
+                 "--out", str(tmp_path / "two")]) == 0
+    summary = json.loads((tmp_path / "two" / "summary.json").read_text())
+    assert sorted(row["task"] for row in summary) == sorted(wanted)
+    assert main([*common, "--task", "generated:nope", "--out", str(tmp_path / "bad")]) == 2
+    assert "--task generated:nope: no such task in split 'train'" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -37,6 +37,11 @@ def search(
         "first", help="Which N: 'first' in the split's order, 'stratified' over task types, or "
         "'uniform' (a seeded sample in the split's proportions)."
     ),
+    task_ids: list[str] = typer.Option(
+        [], "--task", help="Search only this task of the split, by id as trees name it "
+        "(webshop:synthetic/2968); repeatable. Re-searching a run's own trees under another "
+        "setting compares tree by tree."
+    ),
     model: str | None = typer.Option(None, help="HF model folder (default: SmolLM2-135M)."),
     adapter: str | None = typer.Option(None, help="LoRA adapter folder."),
     data: str | None = typer.Option(
@@ -78,7 +83,10 @@ def search(
     name = cfg.env.name
     split = split or registry.get(name).train_split
     pool = registry.task_source(name, cfg.env.data_path).tasks(split)
-    chosen = pool[:tasks] if sample == "first" else draw(pool, tasks, cfg.search.seed, sample)
+    if task_ids:
+        chosen = pick(pool, task_ids, split)
+    else:
+        chosen = pool[:tasks] if sample == "first" else draw(pool, tasks, cfg.search.seed, sample)
     if not chosen:
         raise ConfigError(f"no tasks selected from split '{split}' (--tasks {tasks})")
     ensure_writable(out)
@@ -103,6 +111,16 @@ def search(
     print_summary(yields)
     print_failures(read_failures(out))
     console.print(f"trees, trajectories.jsonl, sft.jsonl, dpo.jsonl -> {out}", highlight=False)
+
+
+def pick(pool, task_ids: list[str], split: str) -> list:
+    """The tasks of ``pool`` named by ``task_ids``, in the order given."""
+    by_id = {t.id: t for t in pool}
+    unknown = [i for i in task_ids if i not in by_id]
+    if unknown:
+        raise ConfigError(f"--task {unknown[0]}: no such task in split '{split}' (ids look like "
+                          f"{pool[0].id}; a tree's 'task' field names its task)")
+    return [by_id[i] for i in dict.fromkeys(task_ids)]
 
 
 def print_summary(yields) -> None:
