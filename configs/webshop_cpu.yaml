@@ -22,6 +22,10 @@ search:
   width: 3
   max_moves: 15
   prior_temperature: 10.0  # as configs/alfworld_cpu.yaml: SFT'd priors are too confident
+  # clicks on an option already selected are kept out of the tree and its rollouts: the
+  # uniform run (without it) had 22 of 68 B trajectories re-click an option, and its SFT on B
+  # then did so in 81 of 200 evaluations (results/2026-12-20-webshop-uniform/)
+  skip_idle: true
 train:
   learning_rate: 4.0e-4
   dpo_learning_rate: 1.0e-4
