@@ -36,6 +36,27 @@ def page_state(actions: list[str]) -> tuple[str, int]:
     return product, len(clicked)
 
 
+WRONG = ("buy now over option", "options missing", "goal's product", "goal's option")
+
+
+def classify(pair: dict, goals: dict) -> tuple[str, str, str, str] | None:
+    """A Buy Now / option pair's row of the table (``WRONG``: wrong by WebShop's reward), or
+    None for a pair of other kinds."""
+    chosen = kind(pair["chosen"][0]["content"])
+    rejected = kind(pair["rejected"][0]["content"])
+    if {chosen, rejected} != {"buy now", "option"}:
+        return None
+    goal = goals[parse_task_id(pair["task"])[1]]
+    product, clicked = page_state(pair["actions"])
+    missing = "options missing" if clicked < len(goal["goal_options"]) else "all clicked"
+    own = "goal's product" if product == goal["asin"].lower() else "other product"
+    option = pair["chosen" if chosen == "option" else "rejected"][0]["content"]
+    wanted = {v.lower() for v in goal["goal_options"].values()}
+    right = "goal's option" if option.removeprefix("click[").removesuffix("]") in wanted \
+        else "other option"
+    return f"{chosen} over {rejected}", missing, own, right
+
+
 def main(path: Path) -> None:
     goals = WebShopTasks().goals
     rows = collections.Counter()
@@ -43,22 +64,9 @@ def main(path: Path) -> None:
     with gzip.open(path, "rt") as fh:
         for line in fh:
             pair = json.loads(line)
-            chosen = kind(pair["chosen"][0]["content"])
-            rejected = kind(pair["rejected"][0]["content"])
-            if {chosen, rejected} != {"buy now", "option"}:
+            key = classify(pair, goals)
+            if key is None:
                 continue
-            goal = goals[parse_task_id(pair["task"])[1]]
-            product, clicked = page_state(pair["actions"])
-            missing = "options missing" if clicked < len(goal["goal_options"]) else "all clicked"
-            own = "goal's product" if product == goal["asin"].lower() else "other product"
-            option = pair["chosen" if chosen == "option" else "rejected"][0]["content"]
-            wanted = {v.lower() for v in goal["goal_options"].values()}
-            right = (
-                "goal's option"
-                if option.removeprefix("click[").removesuffix("]") in wanted
-                else "other option"
-            )
-            key = (f"{chosen} over {rejected}", missing, own, right)
             rows[key] += 1
             q[key].append((pair["q_chosen"], pair["q_rejected"]))
     print(

@@ -23,7 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "2026-12-19-webshop-cpu"))
 
-from buy_pairs import page_state  # noqa: E402
+from buy_pairs import WRONG, classify  # noqa: E402
 from pair_kinds import kind  # noqa: E402
 
 from mctsep.envs.webshop.goals import WebShopTasks, parse_task_id  # noqa: E402
@@ -52,18 +52,6 @@ def repeats(actions: list[str]) -> bool:
     return any(a == b and kind(a) == "option" for a, b in zip(actions, actions[1:], strict=False))
 
 
-def wrong_buy(pair: dict, goals: dict) -> bool:
-    """Buy Now preferred over a goal option on the goal's product while options are missing."""
-    chosen, rejected = pair["chosen"][0]["content"], pair["rejected"][0]["content"]
-    if kind(chosen) != "buy now" or kind(rejected) != "option":
-        return False
-    goal = goals[parse_task_id(pair["task"])[1]]
-    product, clicked = page_state(pair["actions"])
-    wanted = {v.lower() for v in goal["goal_options"].values()}
-    return (clicked < len(goal["goal_options"]) and product == goal["asin"].lower()
-            and rejected.removeprefix("click[").removesuffix("]") in wanted)
-
-
 def measure(folder: Path, tasks: list[str], goals: dict) -> dict[str, int]:
     keep = set(tasks)
     out = dict.fromkeys(("trees", "won", "a success found", "|B|", "|P|", "rollouts",
@@ -82,7 +70,7 @@ def measure(folder: Path, tasks: list[str], goals: dict) -> dict[str, int]:
     out["|B|"], out["a success found"] = len(found), len(set(found))
     pairs = [p for p in rows(folder, "dpo.jsonl") if p["task"] in keep]
     out["|P|"] = len(pairs)
-    out["wrong Buy Now pairs"] = sum(wrong_buy(p, goals) for p in pairs)
+    out["wrong Buy Now pairs"] = sum(classify(p, goals) == WRONG for p in pairs)
     return out
 
 

@@ -14,6 +14,7 @@ from mctsep.cli.progress import task_progress
 from mctsep.cli.tables import print_table
 from mctsep.config import ConfigError
 from mctsep.core.sampling import TaskSample, draw
+from mctsep.core.types import Task
 
 console = Console()
 
@@ -113,13 +114,14 @@ def search(
     console.print(f"trees, trajectories.jsonl, sft.jsonl, dpo.jsonl -> {out}", highlight=False)
 
 
-def pick(pool, task_ids: list[str], split: str) -> list:
-    """The tasks of ``pool`` named by ``task_ids``, in the order given."""
+def pick(pool: list[Task], task_ids: list[str], split: str) -> list[Task]:
+    """The tasks of ``pool`` named by ``task_ids``, in the order given, each once."""
     by_id = {t.id: t for t in pool}
     unknown = [i for i in task_ids if i not in by_id]
     if unknown:
-        raise ConfigError(f"--task {unknown[0]}: no such task in split '{split}' (ids look like "
-                          f"{pool[0].id}; a tree's 'task' field names its task)")
+        shape = f"ids look like {pool[0].id}; " if pool else ""
+        raise ConfigError(f"--task {unknown[0]}: no such task in split '{split}' ({shape}a "
+                          "tree's 'task' field names its task)")
     return [by_id[i] for i in dict.fromkeys(task_ids)]
 
 
