@@ -216,9 +216,9 @@ def unpack(dest: Path, run: Path, only: str | None = None) -> int:
         raise ArchiveError(f"{dest / MANIFEST}: archive format {manifest.get('format')!r}, this "
                            f"mctsep reads format {FORMAT}: unpack it with the mctsep that wrote it")
     written = 0
-    prefix = None if only is None else f"{only.strip('/')}/"
+    name = None if only is None else only.strip("/")
     for rel, entry in manifest["files"].items():
-        if prefix is not None and not rel.startswith(prefix):
+        if name is not None and rel != name and not rel.startswith(f"{name}/"):
             continue
         src, target = dest / entry["stored"], run / rel
         if not src.is_file():

@@ -1,6 +1,6 @@
 """Algorithm 1 of the paper, as a resumable pipeline of stages over a run directory.
 
-    base eval -> phase 1: SFT on D_expert -> eval
+    base eval -> phase 1: SFT on D_expert -> eval   (or phase 1 adopted from another run)
     for i in 1..T: MCTS with pi_{i-1} -> SFT on B -> DPO on P -> eval
 
 and, where the config asks, the paper's ablations from the same data: an evaluation after SFT on
@@ -73,8 +73,12 @@ class Pipeline:
         bars: Any = None,
         policy_factory: Callable[[Path | None], Any] | None = None,
         archive: Path | None = None,
+        imitation_from: Path | None = None,
     ) -> None:
         self.cfg = cfg
+        # Another run whose phase 1 this one takes instead of running its own (mctsep.adopt);
+        # a resumed run finds it recorded in its adopted.json.
+        self.imitation_from = imitation_from
         # Packed after every stage (mctsep.archive): a run that outlives a session is committed
         # from there and continued on another machine with `mctsep run --resume ARCHIVE`.
         self.archive = archive
@@ -113,8 +117,13 @@ class Pipeline:
     # -- the whole algorithm -----------------------------------------------------------------
 
     def run(self) -> None:
+        from mctsep.adopt import adopt_phase1, recorded_source
+
         save_config(self.cfg, self.layout)
         loop, layout = self.cfg.loop, self.layout
+        source = self.imitation_from or recorded_source(layout.root)
+        if source is not None:
+            adopt_phase1(source, layout.root, self.cfg, say=self.say)
         # D_expert first, before the base evaluation: replaying walkthroughs takes seconds, and a
         # cap shorter than them is an error better met before anything expensive runs.
         self.stage("D_expert", self.expert_rows_file)

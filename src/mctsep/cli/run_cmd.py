@@ -56,6 +56,10 @@ def run(
     archive: Path | None = typer.Option(
         None, "--archive", help="Also pack the run into this folder after every stage (gzipped "
         "files, 16-bit adapters: small enough to commit); --resume ARCHIVE continues it."),
+    imitation_from: Path | None = typer.Option(
+        None, "--imitation-from", help="Take phase 1 (D_expert, expert SFT and its evaluation, "
+        "the base model's evaluation) from this run folder or archive instead of running it; "
+        "refused unless the two configs agree on every setting phase 1 reads."),
 ) -> None:
     """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
 
@@ -88,6 +92,9 @@ def run(
                               "a run continues (start a new --out to change the rest)")
         if force:
             raise ConfigError("--resume continues a run; --force starts one over: choose one")
+        if imitation_from is not None:
+            raise ConfigError("--imitation-from starts a new run; a resumed run keeps the phase 1 "
+                              "it has (its adopted.json records where one came from)")
         cfg, root = load_config(resume), resume
         cfg = apply_overrides(cfg, {k: v for k, v in scale.items() if v is not None},
                               where="option")
@@ -102,11 +109,12 @@ def run(
             "env.mode": mode, "policy.model": model, "loop.iterations": iterations, **scale,
         })
         root = out
-    execute(cfg, root, force=force, archive=archive)
+    execute(cfg, root, force=force, archive=archive, imitation_from=imitation_from)
 
 
 def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | None = None,
-            then: Callable[[Pipeline], Table] | None = None) -> None:
+            then: Callable[[Pipeline], Table] | None = None,
+            imitation_from: Path | None = None) -> None:
     """Check everything cheap, claim the folder (its settings, one writer), then run.
 
     ``then``: more work in the claimed folder once the run is done, returning the table printed
@@ -119,7 +127,8 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
     ensure_writable(root)
     with task_progress(console) as bars:
         say = lambda m: bars.console.print(m, highlight=False)  # noqa: E731
-        pipeline = Pipeline(cfg, root, say=say, bars=bars, archive=archive)  # validates first
+        pipeline = Pipeline(cfg, root, say=say, bars=bars, archive=archive,
+                            imitation_from=imitation_from)  # validates first
         with claim(root, "run", run_settings(cfg), force=force):
             pipeline.run()
             summary = stage_table(root) if then is None else then(pipeline)
@@ -154,17 +163,25 @@ def stage_table(root: Path) -> Table:
 
 
 def timings_table(root: Path) -> Table:
-    """Wall time of every stage that ran (``timings.json``), summed over resumed attempts."""
+    """Wall time of every stage that ran (``timings.json``), summed over resumed attempts; a
+    stage adopted from another run (``mctsep.adopt``) shows the time the source spent on it."""
+    from mctsep.adopt import adopted_seconds, recorded_source
+
     path = RunLayout(root).timings
     try:
         timings = json.loads(path.read_text()) if path.is_file() else {}
     except ValueError:
         timings = {}
+    adopted = adopted_seconds(root)
     table = Table(title="wall time per stage (this machine; summed over resumed attempts)")
     table.add_column("stage")
     table.add_column("minutes", justify="right")
     for stage, seconds in timings.items():
-        table.add_row(stage, f"{seconds / 60:.1f}")
+        if stage in adopted:
+            table.add_row(f"{stage} (adopted from {recorded_source(root)})",
+                          f"{adopted[stage] / 60:.1f}")
+        else:
+            table.add_row(stage, f"{seconds / 60:.1f}")
     return table
 
 
