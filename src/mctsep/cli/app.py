@@ -23,6 +23,7 @@ from rich.console import Console
 from mctsep.cli import (
     archive_cmd,
     audit_cmd,
+    compare_cmd,
     config_cmd,
     data_cmd,
     envs_cmd,
@@ -50,6 +51,7 @@ app.command("verify")(search_cmd.verify)
 app.command("eval")(eval_cmd.evaluate)
 app.command("report")(report_cmd.report)
 app.command("audit")(audit_cmd.audit)
+app.command("compare")(compare_cmd.compare)
 app.command("config")(config_cmd.config)
 
 
