@@ -22,6 +22,7 @@ import gc
 import hashlib
 import json
 import shutil
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -154,11 +155,8 @@ class Pipeline:
     def stage(self, name: str, work: Callable[..., Any], *args: Any) -> None:
         """Run one stage (it skips itself when done), add its wall time to ``timings.json``
         (killed or not: a resumed stage's time is the sum of its attempts), then pack."""
-        start = time.perf_counter()
-        try:
+        with StageClock(self.layout, name):
             work(*args)
-        finally:
-            add_time(self.layout, name, time.perf_counter() - start)
         self.pack()
 
     def pack(self) -> None:
@@ -432,6 +430,43 @@ def add_time(layout: RunLayout, stage: str, seconds: float) -> None:
         timings = {}
     timings[stage] = round(float(timings.get(stage, 0.0)) + seconds, 1)
     write_json(path, timings, indent=1)
+
+
+# How often a running stage's wall time is written to timings.json (StageClock).
+CLOCK_SECONDS = 60.0
+
+
+class StageClock:
+    """Adds a stage's wall time to ``timings.json`` every ``CLOCK_SECONDS`` while it runs and
+    the rest when it ends. Why not once at the end: a session's end kills the process outright
+    (SIGKILL runs no ``finally``), and the uniform WebShop run lost 89 of its search's 124
+    minutes and 43 of an evaluation's 133 that way; now a kill loses at most a minute."""
+
+    def __init__(self, layout: RunLayout, stage: str) -> None:
+        self.layout, self.stage = layout, stage
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._tick, name=f"clock: {stage}", daemon=True)
+
+    def __enter__(self) -> StageClock:
+        self._last = time.perf_counter()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._flush()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(CLOCK_SECONDS):
+            self._flush()
+
+    def _flush(self) -> None:
+        with self._lock:
+            now = time.perf_counter()
+            add_time(self.layout, self.stage, now - self._last)
+            self._last = now
 
 
 def _adapter_stage(

@@ -12,11 +12,12 @@ from rich.table import Table
 from mctsep.cli.app import main
 from mctsep.cli.run_cmd import stage_table, timings_table
 from mctsep.core.layout import RunLayout
+from mctsep.evaluate.paired import compare
 from mctsep.pipeline import add_time
 from tests.report.runs import full_run, reference_evals, shop_report, shop_run
 
-ALFWORLD_COLUMNS = ["stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)", "|B|",
-                    "|P|", "held-out pref. acc."]
+ALFWORLD_COLUMNS = ["stage", "tasks", "success", "95% CI", "steps (all)", "steps (won)",
+                    "vs expert SFT (paired 95%)", "|B|", "|P|", "held-out pref. acc."]
 
 
 def rows(table: Table) -> list[dict[str, str]]:
@@ -34,6 +35,7 @@ def test_an_alfworld_run_keeps_its_columns_and_rows(tmp_path: Path) -> None:
     assert [r["success"] for r in got] == ["0.11", "0.50", "0.83"]
     assert got[2]["held-out pref. acc."] == "0.55 -> 0.88"
     assert got[2]["|B|"] != "-" and got[1]["|B|"] == "-"
+    assert {r["vs expert SFT (paired 95%)"] for r in got} == {"-"}  # no episode files here
 
 
 def test_the_eval_after_sft_on_b_is_a_row_before_the_iterations_final_one(
@@ -64,6 +66,13 @@ def test_a_reward_run_leads_with_reward_x_100_and_its_interval(tmp_path: Path) -
         assert row["95% CI (reward)"] == f"{100 * lo:.1f}-{100 * hi:.1f}"
         assert row["success"] == f"{overall['success_rate']:.2f}"
     assert got[3]["reward x 100"] == "78.0" and got[3]["held-out pref. acc."] == "0.50 -> 0.75"
+    # each stage against the expert-SFT one, goal by goal, from the episode files
+    versus = [r["vs expert SFT (paired 95%)"] for r in got]
+    assert versus[1] == "-" and versus[0].startswith("-") and versus[3].startswith("+")
+    d = compare(RunLayout(tmp_path / "run").eval(0), RunLayout(tmp_path / "run").eval(1))
+    assert versus[3] == f"{d.differences[0].diff:+.1f} ({d.differences[0].low:+.1f} to " \
+        f"{d.differences[0].high:+.1f})"
+    assert d.differences[0].measure == "reward x 100"
 
 
 def test_a_damaged_eval_leaves_its_row_out(tmp_path: Path) -> None:

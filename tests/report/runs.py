@@ -54,12 +54,18 @@ def eval_report(stage: str) -> dict[str, Any]:
                                              "attempts": 1})
 
 
-def shop_report(stage: str, metric: str | None = "reward") -> dict[str, Any]:
-    """A WebShop-like eval.json: 2 goals per category, lost ones with partial rewards that
-    differ, so the reward's interval is not a point. ``metric`` None: meta written without it."""
+def shop_episodes(stage: str) -> list[Episode]:
+    """2 goals per category; the first ``wins`` won, the rest with partial rewards that differ."""
     wins, partial = SHOP[stage]
-    eps = [Episode(f"{t}-{j}", t, k < wins, 6 + k, 1.0 if k < wins else partial * (1 + k % 2) / 2)
-           for k, (t, j) in enumerate((t, j) for t in SHOP_TYPES for j in range(2))]
+    return [Episode(f"{t}-{j}", t, k < wins, 6 + k,
+                    1.0 if k < wins else partial * (1 + k % 2) / 2)
+            for k, (t, j) in enumerate((t, j) for t in SHOP_TYPES for j in range(2))]
+
+
+def shop_report(stage: str, metric: str | None = "reward") -> dict[str, Any]:
+    """A WebShop-like eval.json over ``shop_episodes``, so the reward's interval is not a
+    point. ``metric`` None: meta written without it."""
+    eps = shop_episodes(stage)
     meta = {"model": "SmolLM2-135M-Instruct", "stage": stage, "split": "test", "max_steps": 15,
             "attempts": 1}
     return summarise(eps, meta if metric is None else {**meta, "metric": metric}, SHOP_TYPES)
@@ -163,6 +169,10 @@ def shop_run(root: Path, metric: str | None = "reward") -> Path:
     layout.config.write_text("env:\n  name: webshop\nloop:\n  eval_sft_on_b: true\n")
     _json(layout.eval_base / "eval.json", shop_report("base", metric))
     _json(layout.eval(0) / "eval.json", shop_report("iter_0", metric))
+    for stage, folder in (("base", layout.eval_base), ("iter_0", layout.eval(0)),
+                          ("iter_1_sft", layout.eval_sft(1)), ("iter_1", layout.eval(1))):
+        for e in shop_episodes(stage):  # the episode files too: the table compares them paired
+            _json(folder / "episodes" / f"{e.task}.json", e.to_json())
     write_search(layout.search(1), GOOD)
     _json(layout.iteration(1) / "preference.json", {"before": {"accuracy": 0.5},
                                                     "after": {"accuracy": 0.75}, "rows": 8})

@@ -11,7 +11,7 @@ import typer
 from typer.testing import CliRunner
 
 from mctsep.cli.report_cmd import report
-from mctsep.cli.run_cmd import stage_table
+from mctsep.cli.run_cmd import VS_EXPERT, stage_table
 from mctsep.config import ConfigError
 from mctsep.envs.alfworld import PAPER_ROWS
 from mctsep.reference import FOLDER, LIVE, with_reference_rows
@@ -302,7 +302,8 @@ def test_reference_rows_are_the_demos_printed_table(tmp_path: Path, shop: bool) 
     head, rows = table_of(beside(section(html_of(build_report(root).parent), "evaluation")))
     printed = with_reference_rows(stage_table(root), (label, stage_table(folder)))
     cells = {str(c.header): [str(v) for v in c.cells] for c in printed.columns}
-    assert head == [h for h in cells if h not in ("|B|", "|P|", "held-out pref. acc.")]
+    # the search's columns and the paired one are the report's other sections' business
+    assert head == [h for h in cells if h not in ("|B|", "|P|", "held-out pref. acc.", VS_EXPERT)]
     assert rows == [[cells[h][r] for h in head] for r in range(printed.row_count)]
     own = ["base model", "after expert SFT",
            *(["after SFT on B, iteration 1 (w/o DPO)"] if shop else []),  # shop_run's eval_sft

@@ -23,6 +23,7 @@ from mctsep.config import (
     apply_overrides,
     demo_config,
 )
+from mctsep.core.errors import UserError
 from mctsep.core.layout import RunLayout
 from mctsep.evaluate.tables import summary_cells, summary_columns
 
@@ -153,13 +154,35 @@ def stage_table(root: Path) -> Table:
     run = load_run(root)
     reward = run.metric == "reward"
     table = Table(title=f"measured on this machine ({root})")
-    for col in (*summary_columns(reward), "|B|", "|P|", "held-out pref. acc."):
+    for col in (*summary_columns(reward), VS_EXPERT, "|B|", "|P|", "held-out pref. acc."):
         table.add_column(col, justify="left" if col == "stage" else "right")
+    expert = next((s for s in run.stages if s.iteration == 0 and s.report is not None), None)
     for stage in run.stages:
         if stage.report is not None:
             table.add_row(stage.summary, *summary_cells(stage.report["overall"], reward),
-                          *_search_cells(run, stage))
+                          _versus(expert, stage, reward), *_search_cells(run, stage))
     return table
+
+
+# The question a run asks of each stage, answered task by task (mctsep.evaluate.paired): the
+# headline's mean difference from the evaluation after expert SFT, with its 95% interval.
+VS_EXPERT = "vs expert SFT (paired 95%)"
+
+
+def _versus(expert: Stage | None, stage: Stage, reward: bool) -> str:
+    """``stage`` minus the expert-SFT stage on the headline (reward x 100 or success), over the
+    tasks both played; "-" for that stage itself and where episodes are missing."""
+    from mctsep.evaluate.paired import compare
+
+    if expert is None or stage is expert:
+        return "-"
+    try:
+        result = compare(expert.eval_path.parent, stage.eval_path.parent)
+    except UserError:  # CompareError, or an episode file damaged since: the row stays
+        return "-"
+    d = result.differences[0]
+    f = ".1f" if reward else ".2f"
+    return f"{d.diff:+{f}} ({d.low:+{f}} to {d.high:+{f}})"
 
 
 def timings_table(root: Path) -> Table:
