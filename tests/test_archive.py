@@ -173,3 +173,28 @@ def test_cli_pack_and_unpack(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert "mctsep run --resume" in capsys.readouterr().out
     assert (tmp_path / "fresh" / "config.yaml").is_file()
     assert main(["archive", "unpack", str(tmp_path / "run")]) == 2  # not an archive
+
+
+def test_an_archived_adapter_is_unpacked_once_whole_into_the_cache(tmp_path: Path) -> None:
+    from mctsep.archive import usable_adapter
+
+    run = tmp_path / "run"
+    weights = adapter(run / "iter_0" / "adapter", torch.float16)
+    archive = tmp_path / "results" / "run"
+    pack(run, archive)
+    archived = archive / "iter_0" / "adapter"
+    assert (archived / "adapter_config.json.gz").is_file()  # what PEFT cannot read
+    cache = tmp_path / "cache"
+    usable = usable_adapter(archived, cache)
+    assert usable.parent == cache / "adapters" and not list(usable.parent.glob(".*"))
+    assert (usable / "adapter_config.json").read_text() == '{"r": 4}'
+    assert (usable / "adapter_model.safetensors").read_bytes() == weights.read_bytes()
+    stamp = (usable / "adapter_model.safetensors").stat().st_mtime_ns
+    assert usable_adapter(archived, cache) == usable  # once: the second call unpacks nothing
+    assert (usable / "adapter_model.safetensors").stat().st_mtime_ns == stamp
+    # a plain adapter folder, and a folder that is no adapter at all, are left as they are
+    assert usable_adapter(run / "iter_0" / "adapter", cache) == run / "iter_0" / "adapter"
+    assert usable_adapter(tmp_path / "nothing", cache) == tmp_path / "nothing"
+    (archive / "iter_0" / "adapter" / "adapter_model.safetensors").unlink()
+    with pytest.raises(ArchiveError, match="listed in ARCHIVE.json but missing"):
+        usable_adapter(archived, tmp_path / "other_cache")

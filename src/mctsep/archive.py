@@ -22,6 +22,7 @@ stage is redone on resume) and ``report/`` (``mctsep report`` draws it again fro
 from __future__ import annotations
 
 import gzip
+import hashlib
 import os
 import shutil
 from collections.abc import Callable
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from mctsep.core.atomic import write_json
+from mctsep.core.cache_dir import cache_dir
 from mctsep.core.errors import UserError
 from mctsep.core.files import read_json
 
@@ -237,3 +239,51 @@ def unpack(dest: Path, run: Path, only: str | None = None) -> int:
         os.utime(target, ns=(entry["mtime_ns"], entry["mtime_ns"]))
         written += 1
     return written
+
+
+def archived_folder(path: Path) -> tuple[Path, str] | None:
+    """(archive, run-relative folder) where ``path`` lies inside an archive, else None."""
+    path = Path(path).expanduser().absolute()
+    for parent in path.parents:
+        if is_archive(parent):
+            return parent, path.relative_to(parent).as_posix()
+    return None
+
+
+def usable_adapter(path: Path, cache: Path | None = None) -> Path:
+    """``path`` where it is an adapter folder as PEFT saved it; where it is one inside an
+    archive (``results/<date>-<name>/run/iter_0/adapter``, its config gzipped there), the folder
+    unpacked whole, once, into ``<cache>/adapters/<digest>/`` (``core.cache_dir``; the digest is
+    of the stored bytes, so two archives of one adapter share it and an edited one does not).
+    Why: the acceptance of a committed run is that ``mctsep eval --adapter results/.../adapter``
+    re-evaluates a stage on a fresh clone, and PEFT reads no gzipped config."""
+    path = Path(path).expanduser()
+    if (path / "adapter_config.json").is_file() or not (path / "adapter_config.json.gz").is_file():
+        return path  # a plain folder, or not an adapter at all: loading says what is missing
+    found = archived_folder(path)
+    if found is None:
+        return path
+    archive, rel = found
+    entries = read_json(archive / MANIFEST, dict)["files"]
+    mine = sorted(k for k in entries if k.startswith(f"{rel}/"))
+    digest = hashlib.sha256()
+    for name in mine:
+        stored = archive / entries[name]["stored"]
+        if not stored.is_file():
+            raise ArchiveError(f"{stored} is listed in {MANIFEST} but missing: the archive is "
+                               "incomplete (check it out again)")
+        digest.update(f"{name}\n".encode())
+        digest.update(stored.read_bytes())
+    dest = (cache or cache_dir()) / "adapters" / digest.hexdigest()[:16]
+    if dest.is_dir():
+        return dest
+    pending = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")  # whole or not at all
+    shutil.rmtree(pending, ignore_errors=True)
+    unpack(archive, pending, only=rel)
+    try:
+        (pending / rel).rename(dest)
+    except OSError:  # another process put it there first: theirs is as whole as ours
+        if not dest.is_dir():
+            raise
+    shutil.rmtree(pending, ignore_errors=True)
+    return dest

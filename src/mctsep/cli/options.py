@@ -52,4 +52,12 @@ def build_config(
         chosen["env.name"] = env
     if chosen:
         cfg = apply_overrides(cfg, chosen, where="option")
-    return apply_overrides(cfg, sets) if sets else cfg
+    cfg = apply_overrides(cfg, sets) if sets else cfg
+    if cfg.policy.adapter is not None:  # an archive's adapter (results/.../adapter) loads too
+        from mctsep.archive import usable_adapter
+
+        usable = str(usable_adapter(Path(cfg.policy.adapter)))
+        if usable != cfg.policy.adapter:
+            cfg = cfg.model_copy(update={
+                "policy": cfg.policy.model_copy(update={"adapter": usable})})
+    return cfg

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -41,6 +40,7 @@ from transformers import (
 )
 
 from mctsep.core import machine
+from mctsep.core.cache_dir import cache_dir
 from mctsep.core.files import DataError, read_json
 from mctsep.policy.base import PolicyError
 
@@ -65,14 +65,6 @@ class LoadedModel:
     adapter: Path | None
     device: torch.device
     dtype: torch.dtype
-
-
-def cache_dir() -> Path:
-    """``$MCTSEP_CACHE``, else ``${XDG_CACHE_HOME:-~/.cache}/mctsep``."""
-    if os.environ.get("MCTSEP_CACHE"):
-        return Path(os.environ["MCTSEP_CACHE"]).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME") or "~/.cache"
-    return Path(xdg).expanduser() / "mctsep"
 
 
 def default_gguf() -> Path:
