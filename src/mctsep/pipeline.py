@@ -298,7 +298,11 @@ class Pipeline:
         """DPO from ``start`` into adapter ``out`` (``start`` copied when P is empty), its log
         and held-out preference metrics before/after into ``folder``; ``who`` leads each line."""
         from mctsep.train.dpo import train_dpo
-        from mctsep.train.preference import preference_metrics, preference_record
+        from mctsep.train.preference import (
+            preference_metrics,
+            preference_record,
+            reference_gaps,
+        )
 
         def train_on_p(pending: Path) -> None:
             if not train:
@@ -314,8 +318,10 @@ class Pipeline:
             if not train:
                 return
             write_json(folder / "dpo_log.json", _log_history(pending), indent=1)
-            before = _metrics(preference_metrics, self.base_model, start, heldout)
-            after = _metrics(preference_metrics, self.base_model, pending, heldout)
+            # the margins' reference (the base model) is the same for both: scored once
+            reference = reference_gaps(self.base_model, None, heldout) if heldout else None
+            before = _metrics(preference_metrics, self.base_model, start, heldout, reference)
+            after = _metrics(preference_metrics, self.base_model, pending, heldout, reference)
             record = preference_record(before, after, len(heldout), len(train))
             write_json(folder / "preference.json", record, indent=1)
             if changed := record["flips"]:
@@ -493,8 +499,9 @@ def _log_history(adapter: Path) -> list[dict[str, Any]]:
     return read_log(adapter)["log_history"]
 
 
-def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]]) -> dict | None:
-    return asdict(fn(base, adapter, rows)) if rows else None
+def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]],
+             reference: list[float] | None = None) -> dict | None:
+    return asdict(fn(base, adapter, rows, reference=reference)) if rows else None
 
 
 def _all_played(out: Path, tasks: list[Task]) -> bool:

@@ -6,8 +6,9 @@ the prompt with the generation prompt diverge), so these numbers are the quantit
 sees. The policy's own scoring (``policy/hf.py``) works on ``State`` objects, not messages, and
 length-normalises; ``normalized_accuracy`` is that ranking's accuracy.
 
-Each sequence gets its own forward with ``logits_to_keep`` covering the reply only: exact (no
-padding), and the vocabulary-sized logits are never built for the prompt.
+A pair's prompt runs once, its K/V cache kept, and each reply runs from it with
+``logits_to_keep`` covering the reply only: no padding, and the vocabulary-sized logits are never
+built for the prompt.
 
 Vision rows (a vision-language policy's) are tokenised by TRL's own vision preference collator,
 the one DPO trains with, and the model (its processor in ``LoadedModel.tokenizer``) gets the
@@ -52,21 +53,43 @@ class PreferenceMetrics:
 def completion_logps(
     loaded: LoadedModel, prompt: list[Message], replies: Sequence[list[Message]]
 ) -> list[tuple[float, int]]:
-    """(summed log-prob, token count) of each reply after ``prompt``."""
+    """(summed log-prob, token count) of each reply after ``prompt``.
+
+    The tokens every reply's sequence shares with the prompt run once, with their K/V cache
+    kept; each reply then runs only from there, the cache cropped back after it. Why: a WebShop
+    prompt is ~3,000 tokens and a reply ~10, so scoring a pair was two forwards of the prompt;
+    held-out preference metrics (twice a DPO stage) took 25 minutes for 121 pairs on a 2-core
+    CPU. A causal model's states over a prefix depend on the prefix alone, so the log-probs are
+    the plain forward's up to float rounding (tests/train/test_preference.py)."""
     tokenizer, model = loaded.tokenizer, loaded.model
     prompt_ids = chat_ids(tokenizer, prompt, generation_prompt=True)
-    out = []
+    sequences = []
     for reply in replies:
         ids = chat_ids(tokenizer, prompt + reply)
         start = common_prefix(prompt_ids, ids)
-        n = len(ids) - start
-        if n <= 0:
+        if len(ids) - start <= 0:
             raise TrainError("a reply renders to no tokens after its prompt")
-        inputs = torch.tensor([ids], device=loaded.device)
+        sequences.append((ids, start))
+    # the cached prefix stops a token short of the first reply token: that token's logit
+    # comes from the position before it, which the reply's own pass must hold
+    shared = min(start for _, start in sequences) - 1
+    cache = None
+    if shared >= 1:
+        head = torch.tensor([prompt_ids[:shared]], device=loaded.device)
         with torch.inference_mode():
-            logits = model(input_ids=inputs, logits_to_keep=n + 1).logits[0, :-1].float()
+            cache = model(input_ids=head, use_cache=True).past_key_values
+    out = []
+    for ids, start in sequences:
+        n = len(ids) - start
+        offset = shared if cache is not None else 0
+        inputs = torch.tensor([ids[offset:]], device=loaded.device)
+        with torch.inference_mode():
+            logits = model(input_ids=inputs, past_key_values=cache, use_cache=cache is not None,
+                           logits_to_keep=n + 1).logits[0, :-1].float()
+        if cache is not None:
+            cache.crop(shared - cache.get_seq_length())  # back to the prefix (a negative count)
         logps = torch.log_softmax(logits, dim=-1)
-        targets = inputs[0, start:]
+        targets = torch.tensor(ids[start:], device=loaded.device)
         out.append((float(logps.gather(1, targets[:, None]).sum()), n))
     return out
 
@@ -113,6 +136,19 @@ def _load(model_path: str | Path | None, adapter: Path | None, device: str) -> L
         raise TrainError(str(exc)) from exc
 
 
+def reference_gaps(
+    model_path: str | Path | None,
+    reference_adapter: Path | None,
+    rows: Sequence[dict[str, Any]],
+    *,
+    device: str = "auto",
+) -> list[float]:
+    """Each row's summed log-prob gap under base+``reference_adapter``: a margin's reference
+    side, computed once where several adapters are measured against the same reference."""
+    return [g for g, _ in _gaps(_load(model_path, reference_adapter, device),
+                                clean_dpo_rows(rows))]
+
+
 def preference_metrics(
     model_path: str | Path | None,
     adapter: Path | None,
@@ -120,11 +156,13 @@ def preference_metrics(
     reference_adapter: Path | None = None,
     *,
     device: str = "auto",
+    reference: Sequence[float] | None = None,
 ) -> PreferenceMetrics:
     """Accuracy, log-prob gap and DPO margin of base+``adapter`` on DPO rows.
 
     The reference is base+``reference_adapter`` (None: the base model itself), i.e. the pi_ref
-    of the DPO stage: None for ``reference="base"``, the SFT adapter for "start"/"start_copy".
+    of the DPO stage: None for ``reference="base"``, the SFT adapter for "start"/"start_copy";
+    ``reference``: its gaps already computed (``reference_gaps``), so it is not run again.
     Gap and margin are summed log-probs (what DPO sees); ``normalized_accuracy`` ranks by
     per-token log-probs (what the policy acts on).
     """
@@ -133,8 +171,12 @@ def preference_metrics(
     both = _gaps(policy, clean)
     del policy
     gaps = [g for g, _ in both]
-    reference = _load(model_path, reference_adapter, device)
-    margins = [g - r for g, (r, _) in zip(gaps, _gaps(reference, clean), strict=True)]
+    if reference is None:
+        reference = reference_gaps(model_path, reference_adapter, clean, device=device)
+    if len(reference) != len(gaps):
+        raise TrainError(f"{len(reference)} reference gaps for {len(gaps)} rows: compute them "
+                         "on the same rows")
+    margins = [g - r for g, r in zip(gaps, reference, strict=True)]
     n = len(clean)
     return PreferenceMetrics(
         rows=n,
