@@ -62,6 +62,7 @@ search:
   max_moves: 15
   exclude_actions:
   - help
+  skip_idle: false
   seed: 0
   memoise: true
 train:
