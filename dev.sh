@@ -30,23 +30,19 @@ if [ "${1:-}" = "test" ] && ! command -v chromium >/dev/null 2>&1 && [ "$(id -u)
   apt-get update -qq >/dev/null && apt-get install -y -qq chromium >/dev/null
 fi
 
-# ALFWorld games: use $ALFWORLD_DATA when set, else unpack ../shared/alfworld once into a cache;
-# a checkout with no ../shared beside it (a clone in /tmp) uses the cache an earlier set-up left.
-cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/alfworld"
-if [ -z "${ALFWORLD_DATA:-}" ] && [ -d "$here/../shared/alfworld" ]; then
-  "$venv/bin/mctsep" data unpack "$here/../shared/alfworld" "$cache" >&2
-  export ALFWORLD_DATA="$cache"
-elif [ -z "${ALFWORLD_DATA:-}" ] && [ -d "$cache" ]; then
-  export ALFWORLD_DATA="$cache"
-fi
-# WebShop's small set: the same, from ../shared/webshop.
-cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/webshop"
-if [ -z "${WEBSHOP_DATA:-}" ] && [ -d "$here/../shared/webshop" ]; then
-  "$venv/bin/mctsep" data unpack-webshop "$here/../shared/webshop" "$cache" >&2
-  export WEBSHOP_DATA="$cache"
-elif [ -z "${WEBSHOP_DATA:-}" ] && [ -d "$cache" ]; then
-  export WEBSHOP_DATA="$cache"
-fi
+# A data set: use $<VAR> when set, else unpack ../shared/<name> once into a cache with
+# `mctsep data <command>`; a checkout with no ../shared beside it (a clone in /tmp) uses the cache
+# an earlier set-up left. ALFWorld's games and WebShop's small set.
+find_data() {  # VAR name unpack-command
+  local var="$1" name="$2" command="$3" cache="${XDG_CACHE_HOME:-$HOME/.cache}/mctsep/$2"
+  if [ -n "${!var:-}" ]; then return; fi
+  if [ -d "$here/../shared/$name" ]; then
+    "$venv/bin/mctsep" data "$command" "$here/../shared/$name" "$cache" >&2
+  fi
+  if [ -d "$cache" ]; then export "$var=$cache"; fi
+}
+find_data ALFWORLD_DATA alfworld unpack
+find_data WEBSHOP_DATA webshop unpack-webshop
 
 cmd="${1:-demo}"
 shift || true

@@ -198,3 +198,25 @@ def test_an_archived_adapter_is_unpacked_once_whole_into_the_cache(tmp_path: Pat
     (archive / "iter_0" / "adapter" / "adapter_model.safetensors").unlink()
     with pytest.raises(ArchiveError, match="listed in ARCHIVE.json but missing"):
         usable_adapter(archived, tmp_path / "other_cache")
+
+
+def test_a_folder_is_unpacked_whole_or_not_at_all_and_one_there_is_kept(tmp_path: Path) -> None:
+    from mctsep.archive import unpack_folder
+
+    run = tmp_path / "run"
+    weights = adapter(run / "iter_0" / "adapter", torch.float16)
+    archive = tmp_path / "results" / "run"
+    pack(run, archive)
+    dest = tmp_path / "demo" / "iter_0" / "adapter"  # its parent does not exist yet
+    assert unpack_folder(archive, "iter_0/adapter", dest) == dest
+    assert (dest / "adapter_model.safetensors").read_bytes() == weights.read_bytes()
+    assert not [p for p in dest.parent.iterdir() if p.name.startswith(".")]  # no pending left
+    (dest / "adapter_model.safetensors").write_bytes(b"mine")
+    assert unpack_folder(archive, "iter_0/adapter", dest) == dest  # kept as it is, not redone
+    assert (dest / "adapter_model.safetensors").read_bytes() == b"mine"
+    (archive / "iter_0" / "adapter" / "adapter_model.safetensors").unlink()
+    other = tmp_path / "other" / "adapter"
+    with pytest.raises(ArchiveError):
+        unpack_folder(archive, "iter_0/adapter", other)
+    assert not other.exists()  # a failed unpack leaves no adapter folder behind
+    assert not other.parent.exists() or not list(other.parent.iterdir())  # nor a pending one

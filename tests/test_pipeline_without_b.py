@@ -70,6 +70,7 @@ def test_w_o_b_trains_iteration_1s_p_from_the_expert_adapter_and_is_skipped_on_r
 ) -> None:
     cfg = with_loop(run_config(base_model), eval_without_b=True, eval_base=False,
                     eval_sft_on_b=False)
+    cfg = cfg.model_copy(update={"train": cfg.train.model_copy(update={"reference": "start"})})
     root, archive = tmp_path / "run", tmp_path / "archive"
     layout = RunLayout(root)
     guide = guide_for(Pipeline(cfg, root))
@@ -112,6 +113,11 @@ def test_w_o_b_trains_iteration_1s_p_from_the_expert_adapter_and_is_skipped_on_r
     pref = json.loads((layout.without_b / "preference.json").read_text())
     heldout = read_jsonl(layout.iteration(1) / "dpo_heldout.jsonl")
     assert (pref["train_rows"], pref["rows"]) == (len(rows), len(heldout))
+    # margins against DPO's own pi_ref, the expert-SFT adapter it started from
+    before, after = pref["before"], pref["after"]
+    assert pref["margin_reference"] == "start" and before["margin"] == 0
+    assert after["margin"] == pytest.approx(
+        (sum(after["row_gaps"]) - sum(before["row_gaps"])) / len(heldout))
     # evaluated like every stage, from the ablation's own adapter, into its own folder
     assert evaluated == [layout.adapter_without_b]
     report = json.loads((layout.eval_without_b / "eval.json").read_text())

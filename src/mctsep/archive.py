@@ -275,15 +275,26 @@ def usable_adapter(path: Path, cache: Path | None = None) -> Path:
         digest.update(f"{name}\n".encode())
         digest.update(stored.read_bytes())
     dest = (cache or cache_dir()) / "adapters" / digest.hexdigest()[:16]
+    return unpack_folder(archive, rel, dest)
+
+
+def unpack_folder(archive: Path, rel: str, dest: Path) -> Path:
+    """The archive's folder ``rel`` (``iter_0/adapter``) as folder ``dest``, whole or not at all:
+    unpacked into a hidden pending name beside ``dest`` and renamed into place last, so an
+    existing ``dest`` is complete (a killed process unpacks again, never loads half of one).
+    Returns ``dest``; one already there is taken as it is."""
     if dest.is_dir():
         return dest
-    pending = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")  # whole or not at all
+    pending = dest.with_name(f".{dest.name}.{os.getpid()}.pending")
     shutil.rmtree(pending, ignore_errors=True)
-    unpack(archive, pending, only=rel)
     try:
-        (pending / rel).rename(dest)
-    except OSError:  # another process put it there first: theirs is as whole as ours
-        if not dest.is_dir():
-            raise
-    shutil.rmtree(pending, ignore_errors=True)
+        unpack(archive, pending, only=rel)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            (pending / rel).rename(dest)
+        except OSError:  # another process put it there first: theirs is as whole as ours
+            if not dest.is_dir():
+                raise
+    finally:  # a failed unpack leaves nothing half-written behind either
+        shutil.rmtree(pending, ignore_errors=True)
     return dest

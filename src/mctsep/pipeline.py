@@ -318,11 +318,19 @@ class Pipeline:
             if not train:
                 return
             write_json(folder / "dpo_log.json", _log_history(pending), indent=1)
-            # the margins' reference (the base model) is the same for both: scored once
-            reference = reference_gaps(self.base_model, None, heldout) if heldout else None
-            before = _metrics(preference_metrics, self.base_model, start, heldout, reference)
-            after = _metrics(preference_metrics, self.base_model, pending, heldout, reference)
-            record = preference_record(before, after, len(heldout), len(train))
+            # the margins are against DPO's own pi_ref: the base model ("base"), or the adapter
+            # DPO started from ("start", "start_copy"), whose gaps are the "before" row's own;
+            # either is scored once for both rows
+            ref = None if self.cfg.train.reference == "base" else start
+            reference = reference_gaps(self.base_model, None, heldout) if (
+                heldout and ref is None) else None
+            before = _metrics(preference_metrics, self.base_model, start, heldout, reference, ref)
+            if before is not None and reference is None:
+                reference = list(before["row_gaps"])
+            after = _metrics(preference_metrics, self.base_model, pending, heldout, reference,
+                             ref)
+            record = preference_record(before, after, len(heldout), len(train),
+                                       self.cfg.train.reference)
             write_json(folder / "preference.json", record, indent=1)
             if changed := record["flips"]:
                 self.say(f"{who}: held-out preference accuracy "
@@ -500,8 +508,10 @@ def _log_history(adapter: Path) -> list[dict[str, Any]]:
 
 
 def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]],
-             reference: list[float] | None = None) -> dict | None:
-    return asdict(fn(base, adapter, rows, reference=reference)) if rows else None
+             reference: list[float] | None = None,
+             reference_adapter: Path | None = None) -> dict | None:
+    return asdict(fn(base, adapter, rows, reference_adapter, reference=reference)) if rows \
+        else None
 
 
 def _all_played(out: Path, tasks: list[Task]) -> bool:

@@ -18,7 +18,6 @@ otherwise the demo says in one line why it leaves it out.
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from rich.table import Table
 
-from mctsep.archive import ADAPTER_FILE, MANIFEST, ArchiveError, is_archive, unpack
+from mctsep.archive import ADAPTER_FILE, MANIFEST, ArchiveError, is_archive, unpack_folder
 from mctsep.config import DEFAULT_MODEL, RunConfig
 from mctsep.core.errors import UserError
 from mctsep.core.files import read_json
@@ -274,22 +273,6 @@ def plan_reference(cfg: RunConfig, explicit: Path | None = None, say: Say = prin
     return ref
 
 
-def unpack_adapter(archive: Path, i: int, dest: Path) -> Path:
-    """Iteration ``i``'s adapter from ``archive`` into folder ``dest``, whole or not at all: it
-    is unpacked into a hidden ``.<name>.pending`` beside ``dest`` and renamed into place last,
-    so an existing ``dest`` is complete (a killed demo unpacks again, never evaluates half)."""
-    if dest.is_dir():
-        return dest
-    pending = dest.with_name(f".{dest.name}.pending")
-    shutil.rmtree(pending, ignore_errors=True)
-    rel = f"iter_{i}/adapter"
-    unpack(archive, pending, only=rel)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    (pending / rel).rename(dest)
-    shutil.rmtree(pending)
-    return dest
-
-
 def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     """Unpack ``ref``'s adapters into the demo's folder and evaluate each with the demo's own
     ``Pipeline.evaluate`` (same tasks, same cap, same policy settings; a finished evaluation is
@@ -297,7 +280,7 @@ def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     layout = RunLayout(ref.folder(pipeline.layout.root))
     for i in ref.iterations:
         what = row_label(ref.label, stage_name(i))  # eval.json's meta.stage
-        adapter = unpack_adapter(ref.archive, i, layout.adapter(i))
+        adapter = unpack_folder(ref.archive, f"iter_{i}/adapter", layout.adapter(i))
         pipeline.stage(f"eval: {what}", pipeline.evaluate, adapter, layout.eval(i), what)
     return layout.root
 

@@ -1,5 +1,5 @@
 """The options every command shares (``cli.options.build_config``): an adapter inside a
-committed archive is given to the policy as a folder PEFT loads."""
+committed archive stays the path given in the config and loads as the policy's."""
 
 from __future__ import annotations
 
@@ -31,8 +31,10 @@ def test_an_archived_adapter_loads_as_the_policys(
     archived = tmp_path / "archive" / "iter_0" / "adapter"
     cfg = build_config(None, "tiny", [], flags={"policy.model": str(base_model),
                                                 "policy.adapter": str(archived)})
-    assert Path(cfg.policy.adapter).parent == tmp_path / "cache" / "adapters"
-    policy = make_policy(cfg.policy)  # PEFT reads the unpacked folder
+    assert cfg.policy.adapter == str(archived)  # the path given, what configs and results record
+    policy = make_policy(cfg.policy)  # PEFT reads the archive's copy unpacked into the cache
+    assert [p.parent for p in (tmp_path / "cache" / "adapters").iterdir()] == [
+        tmp_path / "cache" / "adapters"]
     q = next(p for n, p in policy.model.named_parameters()
              if "layers.0.self_attn.q_proj" in n and "lora" not in n and n.endswith("weight"))
     lora_params = [n for n, _ in policy.model.named_parameters() if "lora_" in n]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mctsep.evaluate.paired import CompareError, compare, interval, outcomes
+from mctsep.evaluate.paired import CompareError, Difference, compare, interval, outcomes
 
 
 def evaluation(folder: Path, results: dict[str, tuple[float, bool]], metric: str | None = None,
@@ -83,3 +83,10 @@ def test_folders_that_cannot_be_compared_say_why(tmp_path: Path) -> None:
     (a / "episodes" / "x.json").write_text(json.dumps({"task": "x", "won": True}))
     with pytest.raises(CompareError, match="x.json is not an episode.*progress"):
         outcomes(a)
+
+
+def test_a_difference_prints_reward_to_one_decimal_and_success_to_two() -> None:
+    reward = Difference("reward x 100", 47.8, 62.9, 15.15, 9.72, 20.68)
+    success = Difference("success", 0.26, 0.17, -0.09, -0.151, -0.029)
+    assert (reward.spec, reward.span) == (".1f", "+9.7 to +20.7")
+    assert (success.spec, success.span) == (".2f", "-0.15 to -0.03")

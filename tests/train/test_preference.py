@@ -46,3 +46,22 @@ def test_a_reference_scored_once_gives_the_margins_of_a_fresh_one(base_model: Pa
     assert reused == fresh and fresh.margin == pytest.approx(0.0, abs=1e-6)
     with pytest.raises(Exception, match="reference gaps for"):
         preference_metrics(base_model, None, rows, reference=reference[:-1])
+
+
+def test_a_reference_that_is_the_scored_adapter_costs_no_second_pass(
+    base_model: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """DPO's "start" reference before training is the start adapter itself: margin 0, from the
+    policy's own gaps (a WebShop pass over the held-out pairs takes minutes on a CPU)."""
+    import mctsep.train.preference as preference
+
+    rows = dpo_rows()
+    fresh = preference_metrics(base_model, None, rows, reference=reference_gaps(base_model, None,
+                                                                                rows))
+
+    def no_second_pass(*args, **kwargs):
+        raise AssertionError("the reference was scored again")
+
+    monkeypatch.setattr(preference, "reference_gaps", no_second_pass)
+    same = preference_metrics(base_model, None, rows, reference_adapter=None)
+    assert same == fresh and same.margin == 0 and same.margin_accuracy == 0

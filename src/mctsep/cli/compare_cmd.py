@@ -30,9 +30,9 @@ def compare(
     for col in ("measure", "before", "after", "after - before", "95% interval", "resolved"):
         table.add_column(col, justify="left" if col == "measure" else "right")
     for d in result.differences:
-        f = ".1f" if d.measure.startswith("reward") else ".2f"
-        table.add_row(d.measure, f"{d.before:{f}}", f"{d.after:{f}}", f"{d.diff:+{f}}",
-                      f"{d.low:+{f}} to {d.high:+{f}}", "yes" if d.resolved else "no")
+        f = d.spec
+        table.add_row(d.measure, f"{d.before:{f}}", f"{d.after:{f}}", f"{d.diff:+{f}}", d.span,
+                      "yes" if d.resolved else "no")
     print_table(console, table)
     head = result.differences[0].measure.split(" ")[0]
     console.print(f"{head} up on {result.up} tasks, down on {result.down}, the same on "

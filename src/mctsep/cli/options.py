@@ -53,11 +53,4 @@ def build_config(
     if chosen:
         cfg = apply_overrides(cfg, chosen, where="option")
     cfg = apply_overrides(cfg, sets) if sets else cfg
-    if cfg.policy.adapter is not None:  # an archive's adapter (results/.../adapter) loads too
-        from mctsep.archive import usable_adapter
-
-        usable = str(usable_adapter(Path(cfg.policy.adapter)))
-        if usable != cfg.policy.adapter:
-            cfg = cfg.model_copy(update={
-                "policy": cfg.policy.model_copy(update={"adapter": usable})})
     return cfg

@@ -160,7 +160,7 @@ def stage_table(root: Path) -> Table:
     for stage in run.stages:
         if stage.report is not None:
             table.add_row(stage.summary, *summary_cells(stage.report["overall"], reward),
-                          _versus(expert, stage, reward), *_search_cells(run, stage))
+                          _versus(expert, stage), *_search_cells(run, stage))
     return table
 
 
@@ -169,7 +169,7 @@ def stage_table(root: Path) -> Table:
 VS_EXPERT = "vs expert SFT (paired 95%)"
 
 
-def _versus(expert: Stage | None, stage: Stage, reward: bool) -> str:
+def _versus(expert: Stage | None, stage: Stage) -> str:
     """``stage`` minus the expert-SFT stage on the headline (reward x 100 or success), over the
     tasks both played; "-" for that stage itself and where episodes are missing."""
     from mctsep.evaluate.paired import compare
@@ -181,8 +181,7 @@ def _versus(expert: Stage | None, stage: Stage, reward: bool) -> str:
     except UserError:  # CompareError, or an episode file damaged since: the row stays
         return "-"
     d = result.differences[0]
-    f = ".1f" if reward else ".2f"
-    return f"{d.diff:+{f}} ({d.low:+{f}} to {d.high:+{f}})"
+    return f"{d.diff:+{d.spec}} ({d.span})"
 
 
 def timings_table(root: Path) -> Table:

@@ -46,6 +46,16 @@ class Difference:
         """The interval excludes zero: the difference is more than the noise over tasks."""
         return self.low > 0 or self.high < 0
 
+    @property
+    def spec(self) -> str:
+        """How its numbers print: reward x 100 to one decimal, a success rate to two."""
+        return ".1f" if self.measure.startswith("reward") else ".2f"
+
+    @property
+    def span(self) -> str:
+        """The interval as tables print it: "+9.7 to +20.7"."""
+        return f"{self.low:+{self.spec}} to {self.high:+{self.spec}}"
+
 
 @dataclass(frozen=True)
 class Comparison:

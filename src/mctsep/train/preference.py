@@ -162,7 +162,9 @@ def preference_metrics(
 
     The reference is base+``reference_adapter`` (None: the base model itself), i.e. the pi_ref
     of the DPO stage: None for ``reference="base"``, the SFT adapter for "start"/"start_copy";
-    ``reference``: its gaps already computed (``reference_gaps``), so it is not run again.
+    ``reference``: its gaps already computed (``reference_gaps``), so it is not run again;
+    a ``reference_adapter`` equal to ``adapter`` (DPO's "start" reference before training) is the
+    same weights, so its gaps are the policy's own and the margin is 0 with no second pass.
     Gap and margin are summed log-probs (what DPO sees); ``normalized_accuracy`` ranks by
     per-token log-probs (what the policy acts on).
     """
@@ -171,6 +173,8 @@ def preference_metrics(
     both = _gaps(policy, clean)
     del policy
     gaps = [g for g, _ in both]
+    if reference is None and reference_adapter == adapter:
+        reference = gaps
     if reference is None:
         reference = reference_gaps(model_path, reference_adapter, clean, device=device)
     if len(reference) != len(gaps):
@@ -200,10 +204,12 @@ def flips(before: Sequence[float], after: Sequence[float]) -> dict[str, int]:
 
 
 def preference_record(
-    before: dict[str, Any] | None, after: dict[str, Any] | None, rows: int, train_rows: int
+    before: dict[str, Any] | None, after: dict[str, Any] | None, rows: int, train_rows: int,
+    reference: str = "base",
 ) -> dict[str, Any]:
     """An iteration's preference.json: held-out metrics before and after DPO (``asdict`` of
-    PreferenceMetrics, None without held-out rows) and the rows whose ranking flipped."""
+    PreferenceMetrics, None without held-out rows), the rows whose ranking flipped, and which
+    pi_ref the margins are measured against (``TrainConfig.reference``: DPO's own)."""
     changed = flips(before["row_gaps"], after["row_gaps"]) if before and after else None
     return {
         "before": before,
@@ -211,6 +217,7 @@ def preference_record(
         "flips": changed,
         "rows": rows,
         "train_rows": train_rows,
+        "margin_reference": reference,
     }
 
 

@@ -196,8 +196,18 @@ def model_identity(model: str | Path | None) -> str:
     return folder_identity(resolve_model_path(model))
 
 
+def adapter_folder(adapter: str | Path) -> Path:
+    """The folder PEFT loads for ``adapter``: itself, or for an adapter inside a committed
+    archive (``results/<date>-<name>/run/iter_0/adapter``, its config gzipped) the archive's
+    unpacked copy in the cache (``archive.usable_adapter``). Resolved here, where the weights are
+    read, so configs and result files keep the path the user gave, valid on every machine."""
+    from mctsep.archive import usable_adapter
+
+    return usable_adapter(Path(adapter).expanduser())
+
+
 def adapter_identity(adapter: str | Path) -> str:
-    path = Path(adapter).expanduser()
+    path = adapter_folder(adapter)
     if not (path / "adapter_config.json").is_file() or not (
         path / "adapter_model.safetensors"
     ).is_file():
@@ -323,7 +333,7 @@ def load_pretrained(
         raise PolicyError(f"cannot load {path} as {what}: {_first_line(exc)}") from exc
     adapter_path = None
     if adapter is not None:
-        adapter_path = Path(adapter).expanduser()
+        adapter_path = adapter_folder(adapter)
         check_adapter(adapter_path, network, path)
         from peft import PeftModel
 
