@@ -157,7 +157,8 @@ def write_without_b(layout: RunLayout) -> None:
     _json(layout.without_b / "dpo_log.json", dpo_log(12))
     _json(layout.without_b / "preference.json", {"before": {"accuracy": 0.5, "margin": 0.0},
                                                  "after": {"accuracy": 0.75, "margin": 0.2},
-                                                 "rows": 16, "train_rows": 40})
+                                                 "rows": 16, "train_rows": 40,
+                                                 "margin_reference": "start"})
     _json(layout.eval_without_b / "eval.json", eval_report("without_b"))
 
 

@@ -267,8 +267,12 @@ def test_the_w_o_b_ablation_is_reported_next_to_w_o_dpo(tmp_path: Path) -> None:
     assert len(re.findall(named, training)) == 2  # last logged values, held-out accuracy
     prefs = training.split("Held-out preference accuracy")[1]
     ablation_pref = re.split(named, prefs)[1].split("</tr>")[0]
-    assert re.findall(r"<td[^>]*>(.*?)</td>", ablation_pref)[:4] == ["40", "16", "0.500",
-                                                                    "0.750"]
+    cells = re.findall(r"<td[^>]*>(.*?)</td>", ablation_pref)
+    assert cells[:4] == ["40", "16", "0.500", "0.750"]
+    # the pi_ref its margins are measured against; iteration 1's file predates the field: base
+    assert cells[-1] == "start adapter"
+    iteration_1 = re.split(r"<td[^>]*>iter_1</td>", prefs)[1].split("</tr>")[0]
+    assert re.findall(r"<td[^>]*>(.*?)</td>", iteration_1)[-1] == "base model"
 
 
 def test_a_run_without_the_ablation_names_no_w_o_b(built_run: Path) -> None:

@@ -280,13 +280,20 @@ def _training(run: Run, sft: Plot, dpo: Plot) -> str:
         parts.append(table(
             ["iteration", "DPO train rows", "held-out rows", "accuracy before",
              "accuracy after", "per-token accuracy before", "per-token accuracy after",
-             "margin before", "margin after"],
+             "margin before", "margin after", "margins against"],
             [[name, *(_opt(pref.get(k)) for k in ("train_rows", "rows")),
               *(_g(pref, w, k) for k in ("accuracy", "normalized_accuracy", "margin")
-                for w in ("before", "after"))] for name, pref in prefs]))
+                for w in ("before", "after")),
+              # pi_ref: DPO's own since 2026-12-23; files written before name none (the base)
+              _margin_reference(pref.get("margin_reference", "base"))]
+             for name, pref in prefs]))
     else:
         parts.append(note("No preference.json yet: held-out preference accuracy not shown."))
     return _section("training", *parts)
+
+
+def _margin_reference(reference: str) -> str:
+    return "base model" if reference == "base" else "start adapter"
 
 
 def _cost(run: Run, plot: Plot) -> str:
