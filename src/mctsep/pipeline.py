@@ -24,8 +24,8 @@ import json
 import shutil
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import asdict
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +46,17 @@ from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import expert_data
 
 Say = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class PlannedStage:
+    """One stage of a run: its name (``timings.json``'s key), the work, and the files of earlier
+    stages it reads (checked when ``--only`` runs it out of order)."""
+
+    name: str
+    work: Callable[..., Any]
+    args: tuple[Any, ...] = ()
+    needs: tuple[Path, ...] = ()
 
 
 def save_config(cfg: RunConfig, layout: RunLayout) -> None:
@@ -117,40 +128,84 @@ class Pipeline:
 
     # -- the whole algorithm -----------------------------------------------------------------
 
-    def run(self) -> None:
+    def run(self, only: Sequence[str] | None = None) -> None:
+        """Every stage of the plan in order, each skipping itself when done; ``only``: just
+        these stages (``stage_names``), the rest left for a later resume."""
         from mctsep.adopt import adopt_phase1, recorded_source
 
+        planned = self.plan()
+        if only is not None:
+            self.check_only(only)
         save_config(self.cfg, self.layout)
-        loop, layout = self.cfg.loop, self.layout
-        source = self.imitation_from or recorded_source(layout.root)
+        source = self.imitation_from or recorded_source(self.layout.root)
         if source is not None:
-            adopt_phase1(source, layout.root, self.cfg, say=self.say)
+            adopt_phase1(source, self.layout.root, self.cfg, say=self.say)
+        for step in planned:
+            if only is not None:
+                if step.name not in only:
+                    continue
+                if missing := [p for p in step.needs if not p.exists()]:
+                    raise ConfigError(
+                        f"--only {step.name!r}: it reads {missing[0]}, which an earlier stage "
+                        "writes and is not there yet; run that stage first (resume without "
+                        "--only runs every stage in order)")
+            self.stage(step.name, step.work, *step.args)
+
+    def plan(self) -> list[PlannedStage]:
+        """The run's stages in order, with the files of earlier stages each one reads."""
+        loop, layout = self.cfg.loop, self.layout
+        expert_rows = layout.iteration(0) / "expert_sft.jsonl"
+        base = PlannedStage("eval: base model", self.evaluate,
+                            (None, layout.eval_base, "base model"))
         # D_expert first, before the base evaluation: replaying walkthroughs takes seconds, and a
         # cap shorter than them is an error better met before anything expensive runs.
-        self.stage("D_expert", self.expert_rows_file)
+        steps = [PlannedStage("D_expert", self.expert_rows_file)]
         if loop.eval_base and not loop.eval_base_last:
-            self.eval_base()
-        self.stage("expert SFT", self.expert_sft)
-        self.stage("eval: after expert SFT", self.evaluate, layout.adapter(0), layout.eval(0),
-                   "after expert SFT")
+            steps.append(base)
+        steps += [
+            PlannedStage("expert SFT", self.expert_sft, needs=(expert_rows,)),
+            PlannedStage("eval: after expert SFT", self.evaluate,
+                         (layout.adapter(0), layout.eval(0), "after expert SFT"),
+                         (layout.adapter(0),)),
+        ]
         for i in range(1, loop.iterations + 1):
-            self.stage(f"iteration {i}: search", self.search, i)
-            self.stage(f"iteration {i}: SFT on B", self.sft_on_b, i)
+            found = layout.search(i) / "summary.json"  # written last, after B and P
+            steps.append(PlannedStage(f"iteration {i}: search", self.search, (i,),
+                                      (layout.adapter(i - 1),)))
+            steps.append(PlannedStage(f"iteration {i}: SFT on B", self.sft_on_b, (i,),
+                                      (found, layout.adapter(i - 1))))
             if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
-                self.stage(f"iteration {i}: eval after SFT on B", self.evaluate,
-                           layout.adapter_sft(i), layout.eval_sft(i), f"after SFT on B {i}")
-            self.stage(f"iteration {i}: DPO on P", self.dpo_on_p, i)
-            self.stage(f"iteration {i}: eval after DPO", self.evaluate, layout.adapter(i),
-                       layout.eval(i), f"after iteration {i}")
+                steps.append(PlannedStage(
+                    f"iteration {i}: eval after SFT on B", self.evaluate,
+                    (layout.adapter_sft(i), layout.eval_sft(i), f"after SFT on B {i}"),
+                    (layout.adapter_sft(i),)))
+            steps.append(PlannedStage(f"iteration {i}: DPO on P", self.dpo_on_p, (i,),
+                                      (found, layout.adapter_sft(i))))
+            steps.append(PlannedStage(
+                f"iteration {i}: eval after DPO", self.evaluate,
+                (layout.adapter(i), layout.eval(i), f"after iteration {i}"),
+                (layout.adapter(i),)))
             if i == 1 and loop.eval_without_b:  # the paper's "w/o B" row, from the same P
-                self.stage("ablation w/o B: DPO on P", self.dpo_without_b)
-                self.stage("ablation w/o B: eval", self.evaluate, layout.adapter_without_b,
-                           layout.eval_without_b, "ablation w/o B")
+                steps.append(PlannedStage(
+                    "ablation w/o B: DPO on P", self.dpo_without_b,
+                    needs=(layout.iteration(1) / "dpo_train.jsonl", layout.adapter(0))))
+                steps.append(PlannedStage(
+                    "ablation w/o B: eval", self.evaluate,
+                    (layout.adapter_without_b, layout.eval_without_b, "ablation w/o B"),
+                    (layout.adapter_without_b,)))
         if loop.eval_base and loop.eval_base_last:
-            self.eval_base()
+            steps.append(base)
+        return steps
 
-    def eval_base(self) -> None:
-        self.stage("eval: base model", self.evaluate, None, self.layout.eval_base, "base model")
+    def stage_names(self) -> list[str]:
+        return [step.name for step in self.plan()]
+
+    def check_only(self, only: Sequence[str]) -> None:
+        """Refuse, before anything runs, an ``only`` naming no stage of this run."""
+        names = self.stage_names()
+        if unknown := [n for n in only if n not in names]:
+            raise ConfigError(f"--only {unknown[0]!r}: this run has no such stage; its stages, "
+                              f"in order: {'; '.join(names)}")
 
     def stage(self, name: str, work: Callable[..., Any], *args: Any) -> None:
         """Run one stage (it skips itself when done), add its wall time to ``timings.json``

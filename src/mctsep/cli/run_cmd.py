@@ -61,6 +61,11 @@ def run(
         None, "--imitation-from", help="Take phase 1 (D_expert, expert SFT and its evaluation, "
         "the base model's evaluation) from this run folder or archive instead of running it; "
         "refused unless the two configs agree on every setting phase 1 reads."),
+    only: list[str] = typer.Option(
+        [], "--only", metavar="STAGE", help="Run just this stage now (repeatable; names as in "
+        "timings.json, e.g. 'eval: base model'), the others left for a later --resume. Why: "
+        "searches and evaluations resume task by task on any machine, training only on the one "
+        "that checkpointed it, so a session's last half hour suits an evaluation."),
 ) -> None:
     """Run MCTS-EP: expert SFT, then T x (search -> SFT on B -> DPO on P), evaluating each.
 
@@ -110,12 +115,13 @@ def run(
             "env.mode": mode, "policy.model": model, "loop.iterations": iterations, **scale,
         })
         root = out
-    execute(cfg, root, force=force, archive=archive, imitation_from=imitation_from)
+    execute(cfg, root, force=force, archive=archive, imitation_from=imitation_from,
+            only=only or None)
 
 
 def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | None = None,
             then: Callable[[Pipeline], Table] | None = None,
-            imitation_from: Path | None = None) -> None:
+            imitation_from: Path | None = None, only: list[str] | None = None) -> None:
     """Check everything cheap, claim the folder (its settings, one writer), then run.
 
     ``then``: more work in the claimed folder once the run is done, returning the table printed
@@ -130,8 +136,10 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
         say = lambda m: bars.console.print(m, highlight=False)  # noqa: E731
         pipeline = Pipeline(cfg, root, say=say, bars=bars, archive=archive,
                             imitation_from=imitation_from)  # validates first
+        if only is not None:
+            pipeline.check_only(only)
         with claim(root, "run", run_settings(cfg), force=force):
-            pipeline.run()
+            pipeline.run(only)
             summary = stage_table(root) if then is None else then(pipeline)
     print_table(console, summary)
     print_table(console, timings_table(root))
