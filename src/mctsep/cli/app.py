@@ -40,6 +40,9 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
+    # Docstrings wrap at ~100 columns; markdown reflows each paragraph to the terminal's width
+    # (rich mode keeps every source line break, which at 80 columns leaves ragged half lines).
+    rich_markup_mode="markdown",
 )
 app.add_typer(envs_cmd.app, name="envs")
 app.add_typer(data_cmd.app, name="data")
