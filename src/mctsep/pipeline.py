@@ -86,6 +86,7 @@ class Pipeline:
         policy_factory: Callable[[Path | None], Any] | None = None,
         archive: Path | None = None,
         imitation_from: Path | None = None,
+        pack_every: float | None = None,
     ) -> None:
         self.cfg = cfg
         # Another run whose phase 1 this one takes instead of running its own (mctsep.adopt);
@@ -94,6 +95,11 @@ class Pipeline:
         # Packed after every stage (mctsep.archive): a run that outlives a session is committed
         # from there and continued on another machine with `mctsep run --resume ARCHIVE`.
         self.archive = archive
+        # Seconds between packs inside a long stage (a search or an evaluation, packed as its
+        # trees and episodes finish); None: after each stage only. Why: a machine can be gone
+        # mid-stage, and what was packed (and committed) is what a fresh machine resumes from.
+        self.pack_every = pack_every
+        self._packed_at = time.monotonic()
         # Builds the acting policy from an adapter folder; None: the HF model of cfg.policy.
         # Tests inject scripted policies here to exercise the stages around real training.
         self.policy_factory = policy_factory
@@ -218,6 +224,15 @@ class Pipeline:
         """Bring the archive up to date (nothing without one; unchanged files are skipped)."""
         if self.archive is not None:
             pack(self.layout.root, self.archive, say=self.say)
+        self._packed_at = time.monotonic()
+
+    def task_done(self, job: Any) -> None:
+        """A search's tree or an evaluation's episode is written: advance its bar, and pack
+        when ``pack_every`` seconds have passed since the last pack."""
+        if self.bars is not None and job is not None:
+            self.bars.advance(job)
+        if self.pack_every is not None and time.monotonic() - self._packed_at >= self.pack_every:
+            self.pack()
 
     # -- stages ------------------------------------------------------------------------------
 
@@ -283,7 +298,7 @@ class Pipeline:
         job = self.bars.add_task(f"iter {i}: search", total=len(tasks)) if self.bars else None
         yields = collect(
             searcher, tasks, self.cfg.search, self.cfg.policy, out,
-            on_task=(lambda _y: self.bars.advance(job)) if self.bars else None,
+            on_task=lambda _y: self.task_done(job),
         )
         del searcher
         gc.collect()
@@ -416,7 +431,7 @@ class Pipeline:
         report = evaluate(
             tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
             columns=spec.task_types,
-            on_episode=(lambda _e, _r: self.bars.advance(job)) if self.bars else None,
+            on_episode=lambda _e, _r: self.task_done(job),
         )
         del policy
         gc.collect()

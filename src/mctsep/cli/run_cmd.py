@@ -61,6 +61,10 @@ def run(
         None, "--imitation-from", help="Take phase 1 (D_expert, expert SFT and its evaluation, "
         "the base model's evaluation) from this run folder or archive instead of running it; "
         "refused unless the two configs agree on every setting phase 1 reads."),
+    pack_every: float = typer.Option(
+        20.0, "--pack-every", min=0, metavar="MINUTES", help="With an archive, also pack inside "
+        "a search or an evaluation this often, as trees and episodes finish (0: after each "
+        "stage only), so a machine gone mid-stage loses at most that much once committed."),
     only: list[str] = typer.Option(
         [], "--only", metavar="STAGE", help="Run just this stage now (repeatable; names as in "
         "timings.json, e.g. 'eval: base model'), the others left for a later --resume. Why: "
@@ -116,12 +120,13 @@ def run(
         })
         root = out
     execute(cfg, root, force=force, archive=archive, imitation_from=imitation_from,
-            only=only or None)
+            only=only or None, pack_every=60 * pack_every or None)
 
 
 def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | None = None,
             then: Callable[[Pipeline], Table] | None = None,
-            imitation_from: Path | None = None, only: list[str] | None = None) -> None:
+            imitation_from: Path | None = None, only: list[str] | None = None,
+            pack_every: float | None = None) -> None:
     """Check everything cheap, claim the folder (its settings, one writer), then run.
 
     ``then``: more work in the claimed folder once the run is done, returning the table printed
@@ -135,7 +140,8 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
     with task_progress(console) as bars:
         say = lambda m: bars.console.print(m, highlight=False)  # noqa: E731
         pipeline = Pipeline(cfg, root, say=say, bars=bars, archive=archive,
-                            imitation_from=imitation_from)  # validates first
+                            imitation_from=imitation_from,
+                            pack_every=pack_every)  # validates first
         if only is not None:
             pipeline.check_only(only)
         with claim(root, "run", run_settings(cfg), force=force):
