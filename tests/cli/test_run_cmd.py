@@ -141,3 +141,25 @@ def test_tables_of_a_demo_print_the_reference_runs_rows_as_the_demo_did(
     assert re.search(r"\| this demo: after MCTS-EP iteration 1 +\|", out)
     reference = "reference run (results/2026-12-20-alfworld-reference)"
     assert out.index("this demo: base model") < out.index(f"{reference}: after expert SFT")
+
+
+def test_tables_of_an_archive_are_the_run_folders_and_nothing_is_written_into_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mctsep.archive import pack
+
+    root = shop_run(tmp_path / "run")
+    add_time(RunLayout(root), "iteration 1: search", 600.0)
+    assert main(["report", str(root), "--tables"]) == 0
+    folder = capsys.readouterr().out
+    archive = tmp_path / "results" / "run"
+    pack(root, archive)
+    before = sorted(p.relative_to(archive) for p in archive.rglob("*"))
+    assert main(["report", str(archive), "--tables"]) == 0
+    printed = capsys.readouterr().out
+    assert f"archived run ({archive})" in printed
+    body = lambda out: out[out.index("| stage"):]  # noqa: E731  (the tables, below the title)
+    assert body(printed) == body(folder)  # the same rows, read from the gzipped files
+    assert sorted(p.relative_to(archive) for p in archive.rglob("*")) == before
+    assert main(["report", str(archive)]) == 2  # the HTML report needs a folder to write into
+    assert "is an archive: unpack it first" in " ".join(capsys.readouterr().err.split())

@@ -159,7 +159,7 @@ def execute(cfg: RunConfig, root: Path, force: bool = False, archive: Path | Non
                   highlight=False)
 
 
-def stage_table(root: Path) -> Table:
+def stage_table(root: Path, title: str | None = None) -> Table:
     """Every evaluated stage side by side, from the run's files (read as the report reads them,
     so a damaged file leaves its row out instead of hiding the table): success rate and steps,
     led by the mean reward x 100 and its 95% interval where the run's headline is a reward."""
@@ -167,7 +167,7 @@ def stage_table(root: Path) -> Table:
 
     run = load_run(root)
     reward = run.metric == "reward"
-    table = Table(title=f"measured on this machine ({root})")
+    table = Table(title=title or f"measured on this machine ({root})")
     for col in (*summary_columns(reward), VS_EXPERT, "|B|", "|P|", "held-out pref. acc."):
         table.add_column(col, justify="left" if col == "stage" else "right")
     expert = next((s for s in run.stages if s.iteration == 0 and s.report is not None), None)
@@ -209,7 +209,8 @@ def timings_table(root: Path) -> Table:
     except ValueError:
         timings = {}
     adopted = adopted_seconds(root)
-    table = Table(title="wall time per stage (this machine; summed over resumed attempts)")
+    # a run resumed from its archive may have run each stage on another machine
+    table = Table(title="wall time per stage (summed over resumed attempts)")
     table.add_column("stage")
     table.add_column("minutes", justify="right")
     for stage, seconds in timings.items():
