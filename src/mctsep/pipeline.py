@@ -388,17 +388,15 @@ class Pipeline:
             if not train:
                 return
             write_json(folder / "dpo_log.json", _log_history(pending), indent=1)
-            # the margins are against DPO's own pi_ref: the base model ("base"), or the adapter
-            # DPO started from ("start", "start_copy"), whose gaps are the "before" row's own;
-            # either is scored once for both rows
-            ref = None if self.cfg.train.reference == "base" else start
-            reference = reference_gaps(self.base_model, None, heldout) if (
-                heldout and ref is None) else None
-            before = _metrics(preference_metrics, self.base_model, start, heldout, reference, ref)
-            if before is not None and reference is None:
-                reference = list(before["row_gaps"])
-            after = _metrics(preference_metrics, self.base_model, pending, heldout, reference,
-                             ref)
+            # the margins are against DPO's own pi_ref, scored once for both rows
+            if self.cfg.train.reference == "base":  # the base model
+                reference = reference_gaps(self.base_model, None, heldout) if heldout else None
+                before = _metrics(preference_metrics, self.base_model, start, heldout, reference)
+            else:  # the adapter DPO started from: the "before" row's own gaps
+                before = _metrics(preference_metrics, self.base_model, start, heldout,
+                                  reference_adapter=start)
+                reference = list(before["row_gaps"]) if before else None
+            after = _metrics(preference_metrics, self.base_model, pending, heldout, reference)
             record = preference_record(before, after, len(heldout), len(train),
                                        self.cfg.train.reference)
             write_json(folder / "preference.json", record, indent=1)
