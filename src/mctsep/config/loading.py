@@ -50,6 +50,8 @@ INTRODUCED: dict[str, Any] = {
     "loop.eval_text_proposals": None,
     "loop.task_sample": "stratified",
     "search.skip_idle": False,
+    # before it the base model was evaluated first
+    "loop.eval_base_last": False,
 }
 
 
