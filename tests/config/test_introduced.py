@@ -3,19 +3,18 @@ the value that reproduces what that folder's writer did, or the folder cannot be
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from mctsep.config import RunConfig
 from mctsep.config.loading import INTRODUCED
-from mctsep.core.folder import difference, flatten
+from mctsep.core.folder import difference, flatten, read_settings
 
 # the oldest run whose settings.json is committed (2026-12-17, before WebShop and the vlm backend)
 OLD_RUN = Path(__file__).parents[2] / "results" / "2026-12-17-pair-rule" / "run_fp32"
 
 
 def _recorded() -> dict:
-    return json.loads((OLD_RUN / "settings.json").read_text())["settings"]
+    return read_settings(OLD_RUN)["settings"]
 
 
 def test_every_key_added_since_an_old_run_has_an_implied_value(monkeypatch) -> None:
