@@ -37,7 +37,7 @@ from mctsep.train.datasets import dpo_rows, write_jsonl
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE.parent / "2026-12-23-webshop-skip-idle" / "run"
 AFTER_DPO = ("iter_1/adapter", "iter_1/dpo_train.jsonl", "iter_1/dpo_heldout.jsonl",
-             "iter_1/dpo_log.json", "iter_1/preference.json", "iter_1/eval", "without_b")
+             "iter_1/dpo_log.json", "iter_1/preference.json", "iter_1/eval", "ablation")
 TIMINGS_AFTER_DPO = ("iteration 1: DPO on P", "iteration 1: eval after DPO")
 
 
