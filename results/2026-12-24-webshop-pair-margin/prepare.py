@@ -27,17 +27,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-import yaml
-
-from mctsep.pipeline import load_config
-from mctsep.search.extract import preference_pairs
+from mctsep.collect.writer import pairs_of
+from mctsep.core.atomic import write_json
+from mctsep.core.folder import SETTINGS_FILE, read_settings
+from mctsep.core.layout import RunLayout
+from mctsep.pipeline import load_config, save_config
 from mctsep.search.tree import Tree
 from mctsep.train.datasets import dpo_rows, write_jsonl
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE.parent / "2026-12-23-webshop-skip-idle" / "run"
-AFTER_DPO = ("iter_1/adapter", "iter_1/dpo_train.jsonl", "iter_1/dpo_heldout.jsonl",
-             "iter_1/dpo_log.json", "iter_1/preference.json", "iter_1/eval", "ablation")
 TIMINGS_AFTER_DPO = ("iteration 1: DPO on P", "iteration 1: eval after DPO")
 
 
@@ -45,43 +44,40 @@ def main(margin: float, run: Path) -> None:
     if run.exists():
         sys.exit(f"{run} exists: remove it first, or pass another RUN folder")
     subprocess.run(["mctsep", "archive", "unpack", str(SOURCE), str(run)], check=True)
-    for name in AFTER_DPO:
-        path = run / name
+    layout = RunLayout(run)
+    it = layout.iteration(1)
+    # what DPO on P and every stage after it wrote (the w/o B ablation trains on its rows)
+    for path in (layout.adapter(1), layout.eval(1), layout.without_b.parent,
+                 it / "dpo_train.jsonl", it / "dpo_heldout.jsonl", it / "dpo_log.json",
+                 it / "preference.json"):
         if path.is_dir():
             shutil.rmtree(path)
-        elif path.exists():
-            path.unlink()
-    timings_path = run / "timings.json"
-    timings = json.loads(timings_path.read_text())
-    for stage in TIMINGS_AFTER_DPO:
-        timings.pop(stage, None)
-    timings_path.write_text(json.dumps(timings, indent=1))
+        else:
+            path.unlink(missing_ok=True)
+    timings = json.loads(layout.timings.read_text())
+    write_json(layout.timings, {k: v for k, v in timings.items() if k not in TIMINGS_AFTER_DPO},
+               indent=1)
 
-    config_path = run / "config.yaml"
-    config = yaml.safe_load(config_path.read_text())
-    config["search"]["pair_margin"] = margin
-    config_path.write_text(yaml.safe_dump(config, sort_keys=False, allow_unicode=True))
-    settings_path = run / "settings.json"
-    settings = json.loads(settings_path.read_text())
-    settings["settings"]["search.pair_margin"] = margin
-    settings_path.write_text(json.dumps(settings, indent=1))
-
+    # the one setting that differs, in the config and in the settings `--resume` compares
     cfg = load_config(run)
-    search = run / "iter_1" / "search"
+    cfg = cfg.model_copy(update={"search": cfg.search.model_copy(update={"pair_margin": margin})})
+    save_config(cfg, layout)
+    settings = read_settings(run)
+    settings["settings"]["search.pair_margin"] = margin
+    write_json(run / SETTINGS_FILE, settings, indent=1)
+
+    search = layout.search(1)
     trees = [Tree.load(p) for p in sorted((search / "trees").glob("*.json"))]
-    s = cfg.search
-    by_task = {t.task.id: preference_pairs(t, s.pair_margin, s.pair_min_visits, s.pair_rule)
-               for t in trees}
+    by_task = {t.task.id: pairs_of(t, cfg.search) for t in trees}
     pairs = [p for ps in by_task.values() for p in ps]
     n = write_jsonl(search / "dpo.jsonl", dpo_rows(pairs, cfg.policy))
-    summary_path = search / "summary.json"
-    summary = json.loads(summary_path.read_text())
+    summary = json.loads((search / "summary.json").read_text())
     for row in summary:
         row["pairs"] = len(by_task.get(row["task"], []))
-    summary_path.write_text(json.dumps(summary, indent=1))
+    write_json(search / "summary.json", summary, indent=1)
     tasks = sum(1 for ps in by_task.values() if ps)
-    print(f"P under pair_rule {s.pair_rule}, pair_margin {margin}: {n} pairs from {tasks} of "
-          f"{len(trees)} trees -> {search / 'dpo.jsonl'}")
+    print(f"P under pair_rule {cfg.search.pair_rule}, pair_margin {margin}: {n} pairs from "
+          f"{tasks} of {len(trees)} trees -> {search / 'dpo.jsonl'}")
 
 
 if __name__ == "__main__":
