@@ -45,8 +45,8 @@ PHASE1_IGNORES = (
     "loop.unseen_search_tasks", "loop.eval_sft_on_b", "loop.eval_without_b",
     "loop.heldout_fraction", "loop.eval_base", "loop.eval_base_last", "policy.critic_question",
     "train.dpo_learning_rate", "train.dpo_epochs", "train.beta", "train.loss_type",
-    "train.reference", "train.precompute_reference", "train.vision_dpo", "train.logging_steps",
-    "train.threads",
+    "train.rpo_alpha", "train.reference", "train.precompute_reference", "train.vision_dpo",
+    "train.logging_steps", "train.threads",
 )
 PHASE1_READS = ("search.exclude_actions",)
 

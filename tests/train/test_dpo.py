@@ -46,6 +46,30 @@ def test_dpo_raises_margin_and_accuracy(base_model, tmp_path):
     assert "rewards/accuracies" in steps[-1]
 
 
+def test_rpo_alpha_adds_the_chosen_nll(base_model, tmp_path):
+    """train.rpo_alpha adds alpha x the chosen side's mean token NLL to DPO's loss (TRL's "sft"
+    loss): the first step's loss is log 2 plus that term, and training keeps the chosen actions
+    more probable than plain DPO does from the same start."""
+    from mctsep.policy.backends.hf.loading import load_model as load
+    from mctsep.train.preference import completion_logps
+
+    rows = dpo_rows()
+    loaded = load(base_model, None, device="cpu", dtype="float32")
+    scored = [completion_logps(loaded, r["prompt"], [r["chosen"]])[0] for r in rows]
+    # one batch of every row: TRL's sft term is the mean NLL over all chosen tokens
+    token_nll = -sum(lp for lp, _ in scored) / sum(n for _, n in scored)
+    chosen: dict[float, float] = {}
+    for alpha in (0.0, 1.0):
+        result = train_dpo(base_model, rows, tmp_path / str(alpha),
+                           tiny_config(max_steps=4, rpo_alpha=alpha))
+        first = [e["loss"] for e in result.log_history if "loss" in e][0]
+        assert first == pytest.approx(0.6931 + alpha * token_nll, abs=2e-3)
+        tuned = load(base_model, result.adapter, device="cpu", dtype="float32")
+        chosen[alpha] = sum(completion_logps(tuned, r["prompt"], [r["chosen"]])[0][0]
+                            for r in rows)
+    assert chosen[1.0] > chosen[0.0] + 1.0
+
+
 @pytest.mark.parametrize("mode", ["base", "start", "start_copy"])
 def test_reference_modes(base_model, sft_adapter, tmp_path, mode):
     rows = dpo_rows()

@@ -52,6 +52,7 @@ INTRODUCED: dict[str, Any] = {
     "search.skip_idle": False,
     # before it the base model was evaluated first
     "loop.eval_base_last": False,
+    "train.rpo_alpha": 0.0,
 }
 
 

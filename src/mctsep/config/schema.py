@@ -253,6 +253,11 @@ class TrainConfig(Section):
     beta: float = Field(0.5, gt=0, description="DPO beta (paper: 0.5).")
     loss_type: Literal["sigmoid", "ipo", "hinge", "robust"] = Field("sigmoid", description=(
         "DPO loss (paper: sigmoid)."))
+    rpo_alpha: float = Field(0.0, ge=0, description=(
+        "Weight of an NLL term on each pair's chosen action added to the DPO loss (RPO, Pang et "
+        "al. 2024; TRL's loss_type 'sft' beside the DPO loss). 0: plain DPO, as the paper. Why: "
+        "DPO can lower the chosen action's probability while widening the margin "
+        "(results/2026-12-24-webshop-pair-margin/buy_shift.py)."))
     reference: Literal["base", "start", "start_copy"] = Field("base", description=(
         "pi_ref of DPO. 'base': the base model (the incoming LoRA disabled), as the published "
         "MCTS-EP code does; 'start': textbook DPO, pi_ref = the policy entering DPO (the "

@@ -289,7 +289,9 @@ def train_dpo(
             )
             | saved.trainer_args(),
             beta=config.beta,
-            loss_type=[config.loss_type],
+            # RPO: TRL's "sft" loss is the chosen side's mean token NLL, weighted beside DPO's
+            loss_type=[config.loss_type, "sft"] if config.rpo_alpha else [config.loss_type],
+            loss_weights=[1.0, config.rpo_alpha] if config.rpo_alpha else None,
             precompute_ref_log_probs=config.precompute_reference,
         )
         # TRL computes the reference log-probs in its constructor, and trains in train()
