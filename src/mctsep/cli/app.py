@@ -23,6 +23,7 @@ from rich.console import Console
 from mctsep.cli import (
     archive_cmd,
     audit_cmd,
+    branch_cmd,
     compare_cmd,
     config_cmd,
     data_cmd,
@@ -55,6 +56,7 @@ app.command("eval")(eval_cmd.evaluate)
 app.command("report")(report_cmd.report)
 app.command("audit")(audit_cmd.audit)
 app.command("compare")(compare_cmd.compare)
+app.command("branch")(branch_cmd.branch)
 app.command("config")(config_cmd.config)
 
 

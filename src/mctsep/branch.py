@@ -1,0 +1,185 @@
+"""A new run that shares another run's finished stages up to the first one a changed setting reads
+(``mctsep branch SOURCE --out NEW --set KEY=VALUE``, then ``mctsep run --resume NEW``).
+
+Why: a lever on P or on DPO (``search.pair_margin``, ``train.rpo_alpha``, ...) is measured by
+repeating DPO from the same SFT-on-B adapter on the same trees, so that the comparison differs in
+that setting alone; on a 2-core CPU everything before DPO is hours. It was done by hand twice
+(results/2026-12-17-pair-rule/mine_pairs.py, results/2026-12-24-webshop-pair-margin/prepare.py);
+this is those scripts' work as one command that refuses what would make the branch inconsistent.
+
+What may change, and what it redoes:
+
+- P's mining (``MINING``): the search's trees do not depend on it, so iteration 1's B and P are
+  derived again from the source's trees (its ``summary.json``, the search's marker, is removed;
+  the search stage then finds every tree and only rewrites the rows), then DPO onwards.
+- DPO's own settings (``DPO_ONLY``): iteration 1's DPO on P and everything after it.
+- Where and how fast the run runs (``NOT_READ``): nothing.
+
+Everything after iteration 1's DPO depends on it (the w/o B ablation trains on its rows, iteration
+2 searches with its adapter), so those stages go too; phase 1, iteration 1's search, SFT on B and
+its evaluation, and the base model's evaluation are kept byte for byte, with their wall times. Any
+other setting is read by phase 1 or the search: refused, naming ``mctsep run --imitation-from``,
+which takes phase 1 when it does not read the setting. The branch is assembled in a hidden
+staging folder and renamed into place last, so a refused or killed branch leaves nothing.
+``branched.json`` records the source, each changed setting (from, to) and what was removed.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from mctsep.archive import is_archive, unpack
+from mctsep.config import RunConfig, apply_overrides
+from mctsep.core.atomic import write_json
+from mctsep.core.errors import UserError
+from mctsep.core.files import read_json
+from mctsep.core.folder import SETTINGS_FILE, flatten, read_settings
+from mctsep.core.layout import RunLayout
+
+BRANCHED = "branched.json"
+MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
+DPO_ONLY = (
+    "train.dpo_learning_rate", "train.dpo_epochs", "train.beta", "train.loss_type",
+    "train.rpo_alpha", "train.reference", "train.precompute_reference", "train.vision_dpo",
+    "loop.heldout_fraction",
+)
+# read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
+NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
+            "train.checkpoint_steps", "train.dpo_shared_prompt")
+# the report is drawn again from the files (`mctsep report`)
+REPORT = ("report.html", "plots", "trees")
+
+
+class BranchError(UserError):
+    """A branch that would not be a consistent run: a missing source, a taken --out, a setting
+    an earlier stage reads."""
+
+
+def _free(key: str) -> bool:
+    return any(key.startswith(p) if p.endswith(".") else key == p for p in NOT_READ)
+
+
+def changed_settings(before: RunConfig, after: RunConfig) -> dict[str, tuple[Any, Any]]:
+    """Each flattened config key whose value differs: key -> (before, after)."""
+    old, new = flatten(before.model_dump(mode="json")), flatten(after.model_dump(mode="json"))
+    return {k: (old.get(k), new.get(k)) for k in sorted(set(old) | set(new))
+            if old.get(k) != new.get(k)}
+
+
+def check_changes(changed: dict[str, tuple[Any, Any]]) -> None:
+    """Refuse a change that a stage the branch keeps has read."""
+    for key in changed:
+        if key not in MINING and key not in DPO_ONLY and not _free(key):
+            raise BranchError(
+                f"--set {key}: phase 1 or the search reads it, and a branch keeps their files; "
+                "start a new run (`mctsep run --imitation-from SOURCE` takes phase 1 when it "
+                "does not read the setting). A branch changes P's mining "
+                f"({', '.join(MINING)}) and DPO's settings ({', '.join(DPO_ONLY)})")
+
+
+def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]:
+    """The files and folders the changes make stale: iteration 1's DPO and all after it, and with
+    a mining change iteration 1's search marker (its rows are derived again from the trees)."""
+    if all(_free(k) for k in changed):
+        return []
+    it = layout.iteration(1)
+    stale = [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
+             it / "dpo_log.json", it / "preference.json", layout.eval(1), layout.without_b.parent]
+    stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
+    if any(k in MINING for k in changed):
+        stale.append(layout.search(1) / "summary.json")
+    stale += [layout.root / name for name in REPORT]
+    return [p for p in stale if p.exists()]
+
+
+def _stale_timing(stage: str) -> bool:
+    """A ``timings.json`` stage whose files ``redone`` removes."""
+    if stage.startswith(("iteration 1: DPO", "iteration 1: eval after DPO", "ablation w/o B")):
+        return True
+    head = stage.split(":", 1)[0]
+    if head.startswith("iteration ") and head.removeprefix("iteration ").isdigit():
+        return int(head.removeprefix("iteration ")) >= 2
+    return False
+
+
+def branch(source: Path, out: Path, sets: list[str],
+           say: Callable[[str], None] = print) -> dict[str, tuple[Any, Any]]:
+    """Make run folder ``out`` from run folder or archive ``source`` with ``sets`` applied
+    (``KEY=VALUE`` as ``--set`` takes them); returns what changed."""
+    from mctsep.pipeline import load_config, save_config
+    from mctsep.provenance import run_settings
+
+    source, out = Path(source), Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise BranchError(f"--out {out} exists: a branch is a new run folder; pass another "
+                          "--out (or remove it)")
+    if not (source / "config.yaml").is_file() and not is_archive(source):
+        raise BranchError(f"{source}: not a run folder or a run archive (no config.yaml or "
+                          "ARCHIVE.json); pass what `mctsep run --out` or `--archive` wrote")
+    if not sets:
+        raise BranchError("give at least one --set KEY=VALUE: a branch without a change is a "
+                          "copy (`mctsep archive unpack` makes one)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = out.parent / f".{out.name}.branch.tmp"  # core.folder.is_temporary's pattern
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        _fetch(source, staging)
+        before = load_config(staging)
+        after = apply_overrides(before, sets)
+        changed = changed_settings(before, after)
+        if not changed:
+            raise BranchError(f"--set {' '.join(sets)}: the source already has these values; "
+                              "nothing would differ")
+        check_changes(changed)
+        layout = RunLayout(staging)
+        stale = redone(layout, changed)
+        for path in stale:
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+        remined = any(k in MINING for k in changed)
+        if layout.timings.is_file():
+            kept = {k: v for k, v in read_json(layout.timings, dict).items()
+                    if not _stale_timing(k)}
+            write_json(layout.timings, kept, indent=1)
+        save_config(after, layout)
+        _record_settings(staging, flatten(run_settings(after)), changed)
+        history = read_json(staging / BRANCHED, list) if (staging / BRANCHED).is_file() else []
+        write_json(staging / BRANCHED, [*history, {
+            "source": str(source),
+            "changed": {k: list(v) for k, v in changed.items()},
+            "removed": [str(p.relative_to(staging)) for p in stale],
+        }], indent=1)
+        if out.exists():
+            out.rmdir()  # empty (checked above)
+        staging.rename(out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    what = ", ".join(f"{k} {v[0]} -> {v[1]}" for k, v in changed.items())
+    redo = "iteration 1's B and P from its trees, then DPO on P" if remined else (
+        "iteration 1's DPO on P" if stale else "nothing")
+    say(f"branched {source} -> {out} ({what}); `mctsep run --resume {out}` redoes {redo} and "
+        "the stages after it")
+    return changed
+
+
+def _fetch(source: Path, staging: Path) -> None:
+    """The source's files (no hidden ones: locks, pending stages, checkpoints) into staging."""
+    if is_archive(source):
+        unpack(source, staging)
+        return
+    shutil.copytree(source, staging, ignore=shutil.ignore_patterns(".*"))
+
+
+def _record_settings(root: Path, now: dict[str, Any], changed: dict[str, Any]) -> None:
+    """The folder's recorded settings with the changed keys' new values, so that ``mctsep run
+    --resume`` accepts the branch (keys run settings leave out stay out). A folder without
+    them is left so: ``mctsep run --resume`` records its settings when it first claims it."""
+    recorded = read_settings(root)
+    if recorded is None:
+        return
+    for key in changed:
+        if key in now:
+            recorded["settings"][key] = now[key]
+    write_json(root / SETTINGS_FILE, recorded, indent=1)
