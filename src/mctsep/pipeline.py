@@ -267,7 +267,9 @@ class Pipeline:
         loop = self.cfg.loop
         tasks = self.sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
         self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
-        data = expert_data(self.env, tasks, self.cfg.search.exclude_actions)
+        job = self.bars.add_task("D_expert", total=len(tasks)) if self.bars else None
+        data = expert_data(self.env, tasks, self.cfg.search.exclude_actions,
+                           on_task=lambda _t: self.bars.advance(job) if job is not None else None)
         cap = self.cfg.env.max_steps
         if not data.trajectories:
             raise TrainError(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from mctsep.config import PolicyConfig
 from mctsep.train.datasets import sft_rows
-from mctsep.train.expert import expert_trajectories, replayed_trajectory
+from mctsep.train.expert import expert_data, expert_trajectories, replayed_trajectory
 from tests.search.fakes import TASK, FakeEnv
 
 
@@ -24,6 +24,18 @@ def test_a_plan_that_does_not_win_is_skipped() -> None:
             return ["go b"]
 
     assert expert_trajectories(Broken(), [TASK]) == []
+
+
+def test_progress_is_told_after_every_task_won_or_not() -> None:
+    class Broken(FakeEnv):
+        def expert(self):
+            return ["go b"]
+
+    told: list[str] = []
+    data = expert_data(Broken(), [TASK, TASK], on_task=lambda t: told.append(t.id))
+    assert told == [TASK.id, TASK.id] and data.not_won == 2
+    expert_data(FakeEnv(), [TASK], on_task=lambda t: told.append("won"))
+    assert told[-1] == "won"
 
 
 def test_archived_actions_replay_into_trajectories_with_their_source() -> None:

@@ -13,7 +13,7 @@ search has run.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from mctsep.core.state import State
@@ -36,10 +36,12 @@ class ExpertData:
 
 
 def expert_data(
-    env: Env, tasks: Iterable[Task], exclude: Iterable[str] = ("help",)
+    env: Env, tasks: Iterable[Task], exclude: Iterable[str] = ("help",),
+    on_task: Callable[[Task], None] | None = None,
 ) -> ExpertData:
     """Replay each task's expert plan; plans that do not win (an episode cap shorter than the
-    plan, a broken plan) are counted, not kept."""
+    plan, a broken plan) are counted, not kept. ``on_task`` is called after each task (progress:
+    1,000 ALFWorld walkthroughs take over half an hour on a 2-core CPU)."""
     data = ExpertData()
     for task in tasks:
         env.reset(task)
@@ -50,6 +52,8 @@ def expert_data(
             data.not_won += 1
         else:
             data.trajectories.append(found)
+        if on_task is not None:
+            on_task(task)
     return data
 
 
