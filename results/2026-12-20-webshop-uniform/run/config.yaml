@@ -83,6 +83,7 @@ train:
   long_rows: trim_history
   beta: 0.5
   loss_type: sigmoid
+  rpo_alpha: 0.0
   reference: start
   precompute_reference: true
   dpo_shared_prompt: true
