@@ -38,15 +38,19 @@ FOLDERS = ("iter_0", "eval_base")
 FILES = (SETTINGS_FILE, "timings.json")
 # The stages whose wall time the source spent (names as pipeline.Pipeline.run gives them).
 STAGES = ("D_expert", "expert SFT", "eval: after expert SFT", "eval: base model")
+# Settings only the DPO stages read (how P is split and trained on); mctsep.branch changes these.
+DPO_ONLY = (
+    "train.dpo_learning_rate", "train.dpo_epochs", "train.beta", "train.loss_type",
+    "train.rpo_alpha", "train.reference", "train.precompute_reference", "train.vision_dpo",
+    "loop.heldout_fraction",
+)
 # Settings phase 1 does not read: the search (but the actions it never takes, which D_expert
-# leaves out too), where the run runs, the loop's later stages, and the DPO-only training keys.
+# leaves out too), where the run runs, the loop's later stages, and the DPO-only keys.
 PHASE1_IGNORES = (
     "search.", "parallel.", "loop.iterations", "loop.search_split", "loop.search_tasks",
     "loop.unseen_search_tasks", "loop.eval_sft_on_b", "loop.eval_without_b",
-    "loop.heldout_fraction", "loop.eval_base", "loop.eval_base_last", "policy.critic_question",
-    "train.dpo_learning_rate", "train.dpo_epochs", "train.beta", "train.loss_type",
-    "train.rpo_alpha", "train.reference", "train.precompute_reference", "train.vision_dpo",
-    "train.logging_steps", "train.threads",
+    "loop.eval_base", "loop.eval_base_last", "policy.critic_question",
+    *DPO_ONLY, "train.logging_steps", "train.threads",
 )
 PHASE1_READS = ("search.exclude_actions",)
 

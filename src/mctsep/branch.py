@@ -31,6 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from mctsep.adopt import DPO_ONLY
 from mctsep.archive import is_archive, unpack
 from mctsep.config import RunConfig, apply_overrides
 from mctsep.core.atomic import write_json
@@ -41,11 +42,6 @@ from mctsep.core.layout import RunLayout
 
 BRANCHED = "branched.json"
 MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
-DPO_ONLY = (
-    "train.dpo_learning_rate", "train.dpo_epochs", "train.beta", "train.loss_type",
-    "train.rpo_alpha", "train.reference", "train.precompute_reference", "train.vision_dpo",
-    "loop.heldout_fraction",
-)
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")

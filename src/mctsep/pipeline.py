@@ -227,8 +227,8 @@ class Pipeline:
         self._packed_at = time.monotonic()
 
     def task_done(self, job: Any) -> None:
-        """A search's tree or an evaluation's episode is written: advance its bar, and pack
-        when ``pack_every`` seconds have passed since the last pack."""
+        """A search's tree, an evaluation's episode or a walkthrough is done: advance its bar,
+        and pack when ``pack_every`` seconds have passed since the last pack."""
         if self.bars is not None and job is not None:
             self.bars.advance(job)
         if self.pack_every is not None and time.monotonic() - self._packed_at >= self.pack_every:
@@ -269,7 +269,7 @@ class Pipeline:
         self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
         job = self.bars.add_task("D_expert", total=len(tasks)) if self.bars else None
         data = expert_data(self.env, tasks, self.cfg.search.exclude_actions,
-                           on_task=lambda _t: self.bars.advance(job) if job is not None else None)
+                           on_task=lambda _t: self.task_done(job))
         cap = self.cfg.env.max_steps
         if not data.trajectories:
             raise TrainError(
