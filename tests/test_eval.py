@@ -105,3 +105,23 @@ def test_free_form_replies_are_mapped_to_admissible_commands_and_counted() -> No
     episode = play(FakeEnv(), Chatty(), TASK, decode="generate")
     assert episode.actions == ["go a", "take key", "open door"] and episode.won
     assert episode.mapped == 2  # "take key" was already a command
+
+
+def test_episodes_delivered_out_of_order_are_reported_in_task_order(tmp_path: Path) -> None:
+    """Workers deliver episodes as they finish; the report and files follow the tasks."""
+    from mctsep.evaluate.episode import Played
+
+    class Backwards:  # plays here, delivers last-first, as a pool's fastest worker might
+        def run(self, tasks, deliver):
+            for task in reversed(tasks):
+                deliver(task, Played(play(FakeEnv(), FakePolicy(GOOD), task, 4), "float32"), 1)
+            return []
+
+    report = evaluate(TASKS, None, None, tmp_path, max_steps=4, workers=Backwards())
+    assert report["columns"] == ["Pick&Place", "Heat&Place"]  # as the tasks, not as delivered
+    assert report["overall"]["tasks"] == report["overall"]["successes"] == 3
+    assert report["meta"]["dtype"] == "float32"
+    assert sorted(p.stem for p in (tmp_path / "episodes").iterdir()) == ["fake__a", "fake__b",
+                                                                         "fake__c"]
+    with pytest.raises(ValueError, match="needs env and policy, or workers"):
+        evaluate(TASKS, FakeEnv(), None, tmp_path / "none")

@@ -192,3 +192,90 @@ def test_search_command_reports_tasks_given_up(base_model: Path, tmp_path: Path,
     out = capsys.readouterr().out
     assert "no task finished its search" in out
     assert "given up generated/train/0 after 2 attempts: timed out after 0.05 s" in out
+
+
+# -- evaluation episodes on the same workers (evaluate.workers) ---------------------------------
+
+
+def episodes(out: Path) -> dict[str, dict]:
+    return {p.name: json.loads(p.read_text()) for p in sorted((out / "episodes").iterdir())}
+
+
+def test_two_workers_play_the_episodes_one_process_plays(tasks, policy_cfg, tmp_path) -> None:
+    """Same episodes, files and report on two workers as in this process, and a resumed
+    evaluation plays only what is missing (the episode already written stays as it was)."""
+    from mctsep.evaluate import evaluate
+    from mctsep.evaluate.workers import play_workers
+
+    env_cfg = EnvConfig(name="generated", max_steps=6)
+    here = evaluate(tasks, AlfworldEnv(max_steps=6), HFPolicy.from_config(policy_cfg),
+                    tmp_path / "here", max_steps=6)
+    out = tmp_path / "workers"
+    out.joinpath("episodes").mkdir(parents=True)
+    first = next(iter(episodes(tmp_path / "here")))
+    shutil.copy(tmp_path / "here" / "episodes" / first, out / "episodes" / first)
+    parallel = ParallelConfig(workers=2, threads_per_worker=1)
+    workers = play_workers(tasks, out, env_cfg, policy_cfg, 6, parallel)
+    assert workers is not None
+    seen: list[tuple[str, bool]] = []
+    there = evaluate(tasks, None, None, out, max_steps=6, workers=workers,
+                     on_episode=lambda e, resumed: seen.append((e.task, resumed)))
+    assert episodes(out) == episodes(tmp_path / "here")
+    assert sum(len(e["actions"]) for e in episodes(out).values()) > len(tasks)  # real play
+    assert there == here and there["meta"]["dtype"] == "float32"
+    assert sorted(seen) == sorted((t.id, t.id == seen[0][0]) for t in tasks)  # 1 resumed
+    # nothing left to play, or one worker: no Ray
+    assert play_workers(tasks, out, env_cfg, policy_cfg, 6, parallel) is None
+    assert play_workers(tasks, tmp_path / "x", env_cfg, policy_cfg, 6, ParallelConfig()) is None
+
+
+def test_episodes_a_worker_could_not_play_fail_the_evaluation_by_name(
+    tasks, policy_cfg, tmp_path
+) -> None:
+    from mctsep.collect.ray_pool import ParallelError
+    from mctsep.evaluate import evaluate
+    from mctsep.evaluate.workers import play_workers
+
+    slow = play_workers(tasks[:2], tmp_path, EnvConfig(name="generated", max_steps=6), policy_cfg,
+                        6, ParallelConfig(workers=2, threads_per_worker=1, task_timeout=0.05))
+    with pytest.raises(ParallelError, match=r"[12] of 2 episodes could not be played .*"
+                                            r"timed out after 0.05 s.*plays the missing ones"
+                       ) as failed:
+        evaluate(tasks[:2], None, None, tmp_path, max_steps=6, workers=slow)
+    assert not (tmp_path / "eval.json").exists()
+    # a task can finish within 0.05 s on its worker: what was played is kept for the resume
+    missing = int(str(failed.value).split(" of ")[0])
+    played = list((tmp_path / "episodes").glob("*.json")) if missing < 2 else []
+    assert len(played) == 2 - missing
+
+
+def test_run_evaluates_on_the_workers(base_model: Path, tmp_path: Path, monkeypatch) -> None:
+    """With parallel.workers 2 a run's evaluation is played by the pool (a play job holding
+    the stage's adapter), and its report is the in-process run's."""
+    from mctsep.collect.ray_pool import RayPool
+    from mctsep.config import LoopConfig, RunConfig
+    from mctsep.core.layout import RunLayout
+    from mctsep.evaluate.workers import PlaySpec
+    from mctsep.pipeline import Pipeline
+
+    cfg = RunConfig(env=EnvConfig(name="generated", max_steps=5),
+                    policy=PolicyConfig(model=str(base_model)),
+                    loop=LoopConfig(eval_split="test", eval_limit=3))
+    jobs: list[object] = []
+    run = RayPool.run
+
+    def spy(self, tasks, deliver):
+        jobs.append(self.spec)
+        return run(self, tasks, deliver)
+
+    monkeypatch.setattr(RayPool, "run", spy)
+    one = Pipeline(cfg, tmp_path / "one").evaluate(None, RunLayout(tmp_path / "one").eval(0),
+                                                   "base")
+    assert not jobs
+    spread = cfg.model_copy(update={"parallel": ParallelConfig(workers=2, threads_per_worker=1)})
+    many = Pipeline(spread, tmp_path / "many").evaluate(
+        None, RunLayout(tmp_path / "many").eval(0), "base")
+    assert [type(j) for j in jobs] == [PlaySpec]
+    assert many["overall"] == one["overall"] and many["overall"]["tasks"] == 3
+    assert episodes(RunLayout(tmp_path / "many").eval(0)) == episodes(
+        RunLayout(tmp_path / "one").eval(0))

@@ -32,7 +32,7 @@ from typing import Any
 import yaml
 
 from mctsep.archive import pack, round_adapter
-from mctsep.config import DEFAULT_MODEL, ConfigError, RunConfig
+from mctsep.config import DEFAULT_MODEL, ConfigError, PolicyConfig, RunConfig
 from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.errors import TrainError
@@ -41,7 +41,7 @@ from mctsep.core.layout import RunLayout
 from mctsep.core.sampling import draw, stratified
 from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
-from mctsep.envs.registry import make_env, slug_of, task_source
+from mctsep.envs.registry import make_env, task_source
 from mctsep.train.datasets import read_jsonl, sft_rows, write_jsonl
 from mctsep.train.expert import expert_data
 
@@ -412,6 +412,7 @@ class Pipeline:
 
     def evaluate(self, adapter: Path | None, out: Path, label: str) -> dict[str, Any]:
         from mctsep.evaluate import evaluate
+        from mctsep.evaluate.workers import play_workers
 
         if (out / "eval.json").exists() and _all_played(out, self.eval_tasks()):
             import json
@@ -420,7 +421,11 @@ class Pipeline:
         tasks = self.eval_tasks()
         wanted = self.cfg.loop.eval_text_proposals
         proposals = self.cfg.policy.text_proposals if wanted is None else wanted
-        policy = self._policy(adapter, proposals=proposals)
+        # on the search's workers; a policy_factory's policy (tests) stays in this process
+        workers = None if self.policy_factory is not None else play_workers(
+            tasks, out, self.cfg.env, self._policy_config(adapter, proposals),
+            self.cfg.env.max_steps, self.cfg.parallel)
+        policy = None if workers else self._policy(adapter, proposals=proposals)
         job = self.bars.add_task(f"eval {label}", total=len(tasks)) if self.bars else None
         spec = registry.get(self.cfg.env.name)
         meta = {"model": self.cfg.policy.model or DEFAULT_MODEL,
@@ -429,11 +434,11 @@ class Pipeline:
                 "split": self.cfg.loop.eval_split, "metric": spec.metric,
                 "text_proposals": proposals}
         report = evaluate(
-            tasks, self.env, policy, out, self.cfg.env.max_steps, meta=meta,
+            tasks, None if workers else self.env, policy, out, self.cfg.env.max_steps, meta=meta,
             columns=spec.task_types,
-            on_episode=lambda _e, _r: self.task_done(job),
+            on_episode=lambda _e, _r: self.task_done(job), workers=workers,
         )
-        del policy
+        del policy, workers
         gc.collect()
         stage = "_".join(out.relative_to(self.layout.root).parts)  # eval_base, iter_1_eval
         failpoints.reached(f"stage.{stage}.done")
@@ -483,10 +488,13 @@ class Pipeline:
 
         if self.policy_factory is not None:
             return self.policy_factory(adapter)
+        return make_policy(self._policy_config(adapter, proposals))
+
+    def _policy_config(self, adapter: Path | None, proposals: int | None = None) -> PolicyConfig:
         update: dict[str, Any] = {"adapter": str(adapter) if adapter else None}
         if proposals is not None:
             update["text_proposals"] = proposals
-        return make_policy(self.cfg.policy.model_copy(update=update))
+        return self.cfg.policy.model_copy(update=update)
 
 
 def split_by_task(
@@ -585,7 +593,9 @@ def _metrics(fn: Any, base: str, adapter: Path, rows: list[dict[str, Any]],
 
 
 def _all_played(out: Path, tasks: list[Task]) -> bool:
-    return all((out / "episodes" / f"{slug_of(t)}.json").exists() for t in tasks)
+    from mctsep.evaluate.play import episode_path
+
+    return all(episode_path(out, t).exists() for t in tasks)
 
 
 def _copy_adapter(src: Path, dst: Path) -> None:

@@ -72,7 +72,7 @@ def test_a_text_tree_writes_no_frames(tmp_path) -> None:
 
 class _Searcher:
     """A collection searcher that hands over trees the way the Ray pool does: rebuilt from
-    their JSON, with the frames' pixels beside it (``ray_pool.SearchWorker.search``)."""
+    their JSON, with the frames' pixels beside it (``ray_pool.SearchWorker.run``)."""
 
     def run(self, tasks, deliver):
         for task in tasks:

@@ -43,6 +43,9 @@ def evaluate(
     data: str | None = typer.Option(
         None, help="The environment's data folder (ALFWorld: default $ALFWORLD_DATA)."
     ),
+    workers: int | None = typer.Option(
+        None, min=1, help="Ray workers playing episodes side by side (1: this process; default: "
+        "the config's parallel.workers)."),
     force: bool = typer.Option(False, "--force", help="Empty --out first and start over."),
 ) -> None:
     """Evaluate a policy: success rate and steps per task type, as in the paper.
@@ -58,7 +61,7 @@ def evaluate(
     cfg = build_config(config, None, sets, env=env, flags={
         "env.data_path": data, "env.max_steps": max_steps, "env.mode": mode,
         "policy.model": model,
-        "policy.adapter": adapter,
+        "policy.adapter": adapter, "parallel.workers": workers,
     })
     spec = registry.get(cfg.env.name)
     split = split or spec.eval_split
@@ -76,11 +79,16 @@ def _play(
     """Load the policy, play every task not yet played, write the tables."""
     from mctsep.evaluate import comparison_table
     from mctsep.evaluate import evaluate as run_eval
+    from mctsep.evaluate.workers import play_workers
     from mctsep.policy.factory import make_policy
 
-    with console.status("loading the policy"):
-        policy = make_policy(cfg.policy)
-    game = spec.engine(cfg.env.max_steps, cfg.env.mode)
+    game, policy = None, None
+    workers = play_workers(tasks, out, cfg.env, cfg.policy, cfg.env.max_steps, cfg.parallel,
+                           decode)
+    if workers is None:
+        with console.status("loading the policy"):
+            policy = make_policy(cfg.policy)
+        game = spec.engine(cfg.env.max_steps, cfg.env.mode)
     meta = {"model": cfg.policy.model or DEFAULT_MODEL, "adapter": cfg.policy.adapter,
             "env": cfg.env.name, "mode": spec.mode(cfg.env.mode), "split": split,
             "decode": decode, "metric": spec.metric}
@@ -94,7 +102,7 @@ def _play(
             bar.update(job, advance=1, description=f"eval on {split} ({wins} won)")
 
         report = run_eval(tasks, game, policy, out, cfg.env.max_steps, decode, tick, meta,
-                          columns=spec.task_types)
+                          columns=spec.task_types, workers=workers)
     console.print(Markdown((out / "eval.md").read_text()))
     with atomic_open(out / "comparison.md") as fh:
         fh.write(comparison_table(report, "mctsep (this run)", spec.published,

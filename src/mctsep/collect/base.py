@@ -43,14 +43,6 @@ class TaskFailure:
 Deliver = Callable[[Task, Tree, int], None]
 
 
-def fresh_cache(policy: object) -> None:
-    """Empty a policy's prompt cache (where it has one) before a task, so a task's tree does not
-    depend on which tasks the same process searched before it."""
-    reset = getattr(policy, "reset_cache", None)
-    if reset is not None:
-        reset()
-
-
 class Searcher(Protocol):
     """Runs the searches of a collection: in this process, or spread over workers."""
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from mctsep.collect.base import Deliver, TaskFailure, fresh_cache
+from mctsep.collect.base import Deliver, TaskFailure
 from mctsep.config import SearchConfig
 from mctsep.core.types import Task
 from mctsep.envs.base import Env
-from mctsep.policy.base import Policy
+from mctsep.policy.base import Policy, fresh_cache
 from mctsep.search.lockstep import search_lockstep
 from mctsep.search.mcts import MCTS
 

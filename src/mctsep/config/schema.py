@@ -340,9 +340,11 @@ class LoopConfig(Section):
 
 
 class ParallelConfig(Section):
-    """Where the searches run: in this process (workers 1, no Ray), or on Ray workers."""
+    """Where the searches and evaluation episodes run: in this process (workers 1, no Ray), or
+    on Ray workers."""
 
-    workers: int = Field(1, ge=1, description="Ray actors searching at once; 1: this process.")
+    workers: int = Field(1, ge=1, description=(
+        "Ray actors searching (and playing evaluation episodes) at once; 1: this process."))
     ray_address: str | None = Field(None, description=(
         "None: a local Ray started for the run; 'auto' or 'host:port': an existing cluster."))
     task_timeout: float | None = Field(None, gt=0, description=(

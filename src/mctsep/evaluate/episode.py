@@ -26,3 +26,12 @@ class Episode:
         if self.notes is None:
             data.pop("notes")
         return data
+
+
+@dataclass(frozen=True)
+class Played:
+    """An episode as a player delivers it, with the dtype its policy resolved to (``auto``
+    depends on the machine that played it)."""
+
+    episode: Episode
+    dtype: str | None

@@ -117,3 +117,11 @@ class PolicyStats:
 
     def as_dict(self) -> dict[str, int]:
         return {**asdict(self), "calls": self.calls}
+
+
+def fresh_cache(policy: object) -> None:
+    """Empty a policy's prompt cache (where it has one) before a task, so what a task yields (a
+    tree, an episode) does not depend on which tasks the same process ran before it."""
+    reset = getattr(policy, "reset_cache", None)
+    if reset is not None:
+        reset()
