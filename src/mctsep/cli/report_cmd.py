@@ -46,8 +46,9 @@ def report(
 
 
 def print_tables(run: Path, title: str | None = None) -> None:
-    """The stage table (a demo's beside its reference runs, as the demo printed it) and the
-    wall-time table of the run folder ``run``."""
+    """The stage table (a demo's beside its reference runs, as the demo printed it), the
+    paper's per-type tables and the search's yield, and the wall-time table of ``run``."""
+    from mctsep.cli.paper_tables import search_table, steps_table, type_table
     from mctsep.cli.run_cmd import stage_table, timings_table
     from mctsep.cli.tables import print_table
     from mctsep.reference import with_reference_rows
@@ -57,4 +58,7 @@ def print_tables(run: Path, title: str | None = None) -> None:
     references = [(ref.label, stage_table(ref.run.root)) for ref in load_run(run).references]
     table = stage_table(run, title)
     print_table(console, with_reference_rows(table, *references) if references else table)
+    for more in (type_table(run), steps_table(run), search_table(run)):
+        if more.row_count:
+            print_table(console, more)
     print_table(console, timings_table(run))
