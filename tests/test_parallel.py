@@ -279,3 +279,15 @@ def test_run_evaluates_on_the_workers(base_model: Path, tmp_path: Path, monkeypa
     assert many["overall"] == one["overall"] and many["overall"]["tasks"] == 3
     assert episodes(RunLayout(tmp_path / "many").eval(0)) == episodes(
         RunLayout(tmp_path / "one").eval(0))
+
+
+def test_eval_command_with_two_workers(base_model: Path, tmp_path: Path, capsys) -> None:
+    from mctsep.cli.app import main
+
+    args = ["eval", "--env", "generated", "--split", "test", "--limit", "2", "--max-steps", "3",
+            "--model", str(base_model), "--workers", "2", "--out", str(tmp_path)]
+    assert main(args) == 0
+    report = json.loads((tmp_path / "eval.json").read_text())
+    assert report["overall"]["tasks"] == 2 and report["meta"]["dtype"] == "float32"
+    assert len(list((tmp_path / "episodes").iterdir())) == 2
+    assert "episodes, eval.json" in capsys.readouterr().out
