@@ -139,12 +139,12 @@ def evaluate(
 
     if workers is None:
         assert env is not None and policy is not None
-        dtypes.add(getattr(policy, "dtype", None))  # 'auto' as it resolved on this machine
+        dtype = getattr(policy, "dtype", None)  # 'auto' as it resolved on this machine
+        dtypes.add(dtype)
         for task in todo:
             fresh_cache(policy)
-            deliver(task, Played(play(env, policy, task, max_steps, decode=decode),
-                                 getattr(policy, "dtype", None)), 1)
-    elif failures := workers.run(todo, deliver):
+            deliver(task, Played(play(env, policy, task, max_steps, decode=decode), dtype), 1)
+    elif todo and (failures := workers.run(todo, deliver)):
         raise ParallelError(
             f"{len(failures)} of {len(todo)} episodes could not be played (first: "
             f"{failures[0].task}: {failures[0].reason}); the others are written under {out}, "
