@@ -14,7 +14,12 @@ from typing import Any
 
 from rich.table import Table
 
-from mctsep.evaluate.tables import columns_of
+from mctsep.evaluate.tables import (
+    columns_of,
+    reward_cell,
+    reward_ci_cell,
+    success_ci_cell,
+)
 from mctsep.report.data import Run, load_run
 
 
@@ -24,11 +29,8 @@ def type_cell(group: dict[str, Any] | None, metric: str) -> str:
     if not group:
         return "-"
     if metric == "reward":
-        lo, hi = group.get("progress_ci95", (None, None))
-        value = f"{100 * group['mean_progress']:.1f}"
-        return value if lo is None else f"{value} ({100 * lo:.1f}-{100 * hi:.1f})"
-    lo, hi = group["success_ci95"]
-    return f"{group['success_rate']:.2f} ({lo:.2f}-{hi:.2f})"
+        return f"{reward_cell(group)} ({reward_ci_cell(group)})"
+    return f"{group['success_rate']:.2f} ({success_ci_cell(group)})"
 
 
 def steps_cell(group: dict[str, Any] | None) -> str:
@@ -94,11 +96,10 @@ def search_table(root: Path) -> Table:
         rows = it.summary or []
         if it.index == 0 or not rows:
             continue
-        n = len(rows)
-        b = sum(int(r.get("trajectories", 0)) for r in rows) if it.b is None else it.b
-        p = sum(int(r.get("pairs", 0)) for r in rows) if it.p is None else it.p
+        n = len(rows)  # |B| and |P| as load_run counted them (summary.json, else the files)
         nodes = sum(int(r.get("nodes", 0)) for r in rows) / n
         table.add_row(str(it.index), str(n), str(sum(bool(r.get("won")) for r in rows)),
-                      str(sum(bool(r.get("success_found")) for r in rows)), str(b), str(p),
-                      f"{p / n:.2f}", f"{nodes:.0f}")
+                      str(sum(bool(r.get("success_found")) for r in rows)),
+                      "-" if it.b is None else str(it.b), "-" if it.p is None else str(it.p),
+                      "-" if it.p is None else f"{it.p / n:.2f}", f"{nodes:.0f}")
     return table

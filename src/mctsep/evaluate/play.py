@@ -91,7 +91,7 @@ def episode_path(out: Path, task: Task) -> Path:
 
 
 class Players(Protocol):
-    """Plays tasks somewhere else (``evaluate.workers.play_pool``: on Ray workers) and delivers
+    """Plays tasks somewhere else (``evaluate.workers.play_workers``: on Ray workers) and delivers
     each ``Played`` as it finishes; returns the tasks given up."""
 
     def run(self, tasks: list[Task],

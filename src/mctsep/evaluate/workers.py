@@ -4,8 +4,8 @@ play job.
 An episode is a function of its task and the policy alone (one greedy attempt, the prompt cache
 emptied before each task: ``evaluate.play.evaluate`` does the same in this process), so where it
 is played does not change it, and a run's evaluations spread over the workers of its searches
-(``parallel.workers``). On a 2-core CPU two one-thread workers play more episodes an hour than
-one process with two threads, whose threads wait on each other (benchmarks/eval_workers.py).
+(``parallel.workers``). On a 2-core CPU two one-thread workers play 1.09x the episodes of one
+two-thread process (benchmarks/eval_workers.py); with one policy per GPU, N workers play N.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ class PlaySpec:
     env: EnvConfig
     policy: PolicyConfig
     max_steps: int
-    decoding: str = "score"
+    decode: str = "score"
     threads: int = 1
 
     def worker(self) -> type[PoolWorker]:
@@ -51,7 +51,7 @@ class PlayWorker(PoolWorker):
         from mctsep.evaluate.play import play
 
         episode = play(self.game, self.policy, self.task(task), self.spec.max_steps,
-                       decode=self.spec.decoding)
+                       decode=self.spec.decode)
         return episode.to_json(), getattr(self.policy, "dtype", None)
 
 
