@@ -9,13 +9,19 @@ from rich.console import Console
 from mctsep.cli.progress import progress_line, task_progress
 
 
-def run_bars(terminal: bool, interval: float) -> str:
+def run_bars(terminal: bool, interval: float, settle: float = 0.0, resumed: int = 0) -> str:
+    """Three steps of a stage that had already finished ``resumed`` tasks."""
     out = io.StringIO()
     bars = task_progress(Console(file=out, force_terminal=terminal, width=100))
     bars.interval = interval
+    bars.settle = settle
     with bars:
-        job = bars.add_task("eval base model", total=3)
+        job = bars.add_task("eval base model", total=resumed + 3)
+        for _ in range(resumed):  # the recount a resumed stage does first
+            bars.advance(job)
         for _ in range(3):
+            if settle:
+                bars.tasks[0].start_time -= settle  # a step that took real time
             bars.advance(job)
         bars.update(job, description="eval base model (done)")  # after the end: no new line
     return out.getvalue()
@@ -31,6 +37,13 @@ def test_off_a_terminal_a_long_interval_leaves_the_first_step_and_the_end() -> N
     lines = [line for line in run_bars(False, 3600.0).splitlines() if " elapsed" in line]
     assert [line.split(",")[0] for line in lines] == ["eval base model: 1/3",
                                                       "eval base model: 3/3"]
+
+
+def test_a_resumed_stage_first_says_how_far_it_stands() -> None:
+    lines = [line for line in run_bars(False, 0.0, settle=5.0, resumed=5).splitlines()
+             if " elapsed" in line]
+    assert [line.split(",")[0] for line in lines] == [
+        "eval base model: 6/8", "eval base model: 7/8", "eval base model: 8/8"]
 
 
 def test_on_a_terminal_no_lines_are_added() -> None:

@@ -3,6 +3,9 @@
 Rich draws a live bar only on a terminal: with output to a log file (a long run under nohup) it
 prints nothing until the bar finishes, so an hour of training looks like a hang. There the same
 bars print one plain line per task at most every ``LINE_INTERVAL_S`` seconds, and when it ends.
+A resumed stage first counts the tasks it had finished, all within its first instant: those steps
+print no line (``SETTLE_S``), so the first line says how far the resumed stage stands ("57/150"),
+not "1/150".
 """
 
 from __future__ import annotations
@@ -22,14 +25,17 @@ from rich.progress import (
 )
 
 LINE_INTERVAL_S = 60.0
+SETTLE_S = 1.0  # steps this soon after a task starts are a resumed stage's recount: no line
 
 
 class LinedProgress(Progress):
     """A rich ``Progress`` that, off a terminal, also prints each task's state as a line."""
 
-    def __init__(self, *columns: Any, interval: float = LINE_INTERVAL_S, **kwargs: Any) -> None:
+    def __init__(self, *columns: Any, interval: float = LINE_INTERVAL_S, settle: float = SETTLE_S,
+                 **kwargs: Any) -> None:
         super().__init__(*columns, **kwargs)
         self.interval = interval
+        self.settle = settle
         self._said: dict[TaskID, float] = {}  # when each task last printed a line
         self._ended: set[TaskID] = set()
 
@@ -46,7 +52,8 @@ class LinedProgress(Progress):
             return
         task = next(t for t in self.tasks if t.id == task_id)
         now = time.monotonic()
-        if not task.finished and now - self._said.get(task_id, -float("inf")) < self.interval:
+        if not task.finished and (now - self._said.get(task_id, -float("inf")) < self.interval
+                                  or (task.elapsed or 0.0) < self.settle):
             return
         self._said[task_id] = now
         if task.finished:
