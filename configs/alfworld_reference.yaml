@@ -39,6 +39,7 @@ loop:
   search_split: train
   search_tasks: 150
   unseen_search_tasks: true
+  search_unimitated_tasks: false  # as run: 53 of its 150 searched games are also expert games
   eval_split: valid_seen
   eval_limit: null       # all 140 games
   eval_sample: first

@@ -10,7 +10,14 @@ from pathlib import Path
 import pytest
 
 from mctsep.archive import tensor_dtypes, unpack
-from mctsep.config import EnvConfig, LoopConfig, PolicyConfig, RunConfig, search_preset
+from mctsep.config import (
+    ConfigError,
+    EnvConfig,
+    LoopConfig,
+    PolicyConfig,
+    RunConfig,
+    search_preset,
+)
 from mctsep.core.layout import RunLayout
 from mctsep.envs.alfworld import AlfworldEnv
 from mctsep.pipeline import Pipeline, load_config, split_by_task
@@ -124,6 +131,21 @@ def test_each_iteration_searches_tasks_no_earlier_one_did(tmp_path: Path) -> Non
     anew = Pipeline(cfg.model_copy(update={"loop": loop.model_copy(
         update={"unseen_search_tasks": False})}), tmp_path / "old")
     assert anew.search_tasks(2) == pipeline.sample(everything, 4, "s2")
+
+
+def test_the_search_can_leave_out_the_games_phase_1_imitated(tmp_path: Path) -> None:
+    loop = LoopConfig(iterations=2, expert_split="train", expert_tasks=6, search_split="train",
+                      search_tasks=4, eval_split="test", search_unimitated_tasks=True)
+    pipeline = Pipeline(RunConfig(env=EnvConfig(name="generated"), loop=loop), tmp_path / "run")
+    imitated = set(pipeline.expert_tasks())
+    first, second = pipeline.search_tasks(1), pipeline.search_tasks(2)
+    assert len(imitated) == 6 and len(first) == len(second) == 4
+    assert not (set(first) | set(second)) & imitated and not set(first) & set(second)
+    # the split is too small for it: refused before anything runs, naming the levers
+    total = len(pipeline.source.tasks("train"))
+    with pytest.raises(ConfigError, match="lower loop.expert_tasks"):
+        Pipeline(RunConfig(env=EnvConfig(name="generated"), loop=loop.model_copy(
+            update={"expert_tasks": total - 5})), tmp_path / "small")
 
 
 def test_evaluations_write_loop_eval_text_proposals_queries(tmp_path: Path, monkeypatch) -> None:

@@ -124,6 +124,8 @@ class Pipeline:
             if split not in splits:
                 raise ConfigError(f"{key}={split}: the {self.cfg.env.name} data has no such "
                                   f"split (it has {', '.join(splits) or 'none'})")
+        if loop.iterations and loop.search_unimitated_tasks:
+            self.search_tasks(loop.iterations)  # enough unimitated tasks for the last one
 
     @property
     def env(self) -> Env:
@@ -265,7 +267,7 @@ class Pipeline:
     def expert_rows(self) -> list[dict[str, Any]]:
         """D_expert as SFT rows; an error, not an empty file, when no walkthrough wins."""
         loop = self.cfg.loop
-        tasks = self.sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
+        tasks = self.expert_tasks()
         self.say(f"phase 1: replaying {len(tasks)} expert walkthroughs ({loop.expert_split})")
         job = self.bars.add_task("D_expert", total=len(tasks)) if self.bars else None
         data = expert_data(self.env, tasks, self.cfg.search.exclude_actions,
@@ -459,12 +461,26 @@ class Pipeline:
             return [t for t in tasks if t in chosen]  # in the split's order
         return tasks[: loop.eval_limit]
 
+    def expert_tasks(self) -> list[Task]:
+        """Phase 1's walkthrough tasks: a seeded sample of the expert split."""
+        loop = self.cfg.loop
+        return self.sample(self.source.tasks(loop.expert_split), loop.expert_tasks, "expert")
+
     def search_tasks(self, i: int) -> list[Task]:
         """Iteration ``i``'s tasks: a seeded sample of the search split, without the tasks of
         iterations 1 .. i-1 where ``loop.unseen_search_tasks`` (recomputed, not read from disk:
         the samples are a function of the config alone)."""
         loop = self.cfg.loop
         pool = self.source.tasks(loop.search_split)
+        if loop.search_unimitated_tasks and loop.search_split == loop.expert_split:
+            imitated = set(self.expert_tasks())
+            pool = [t for t in pool if t not in imitated]
+            if len(pool) < loop.search_tasks * (i if loop.unseen_search_tasks else 1):
+                raise ConfigError(
+                    f"loop.search_unimitated_tasks: {loop.search_split!r} holds {len(pool)} "
+                    f"tasks phase 1 did not imitate, fewer than iteration {i} needs "
+                    f"({loop.search_tasks} a search); lower loop.expert_tasks or "
+                    "loop.search_tasks, or search another split (loop.search_split)")
         if not loop.unseen_search_tasks:
             return self.sample(pool, loop.search_tasks, f"s{i}")
         for j in range(1, i + 1):
