@@ -98,7 +98,7 @@ loop:
   heldout_fraction: 0.2
   seed: 0
 parallel:
-  workers: 1
+  workers: 2
   ray_address: null
   task_timeout: null
   threads_per_worker: null
