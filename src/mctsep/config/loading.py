@@ -53,6 +53,8 @@ INTRODUCED: dict[str, Any] = {
     # before it the base model was evaluated first
     "loop.eval_base_last": False,
     "train.rpo_alpha": 0.0,
+    # before it the search sampled its split whatever phase 1 had imitated
+    "loop.search_unimitated_tasks": False,
 }
 
 
