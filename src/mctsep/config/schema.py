@@ -318,7 +318,7 @@ class LoopConfig(Section):
         "The search samples only tasks whose walkthroughs phase 1 did not imitate (where "
         "search_split is expert_split), so B and P come from games the expert-SFT policy never "
         "saw solved. False keeps a chance overlap (the reference ALFWorld run: 53 of its 150 "
-        "searched games are also expert games, and they won more often: 18/22 against 22/29)."))
+        "searched games are also expert games, and they won more often: 41/53 against 68/97)."))
     eval_split: str = Field("valid_seen", description="Split evaluated after every stage.")
     eval_limit: int | None = Field(None, ge=1, description="N tasks of it (None: all).")
     eval_sample: Literal["first", "stratified"] = Field("first", description=(
