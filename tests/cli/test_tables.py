@@ -22,3 +22,20 @@ def test_a_table_in_a_log_is_markdown_with_whole_cells() -> None:
     text = out.getvalue()
     assert long in text and "0.00-0.18" in text and "…" not in text
     assert any(line.startswith("| after MCTS-EP") for line in text.splitlines())
+
+
+def test_a_pipe_in_a_header_or_cell_is_escaped_and_the_title_stands_alone() -> None:
+    out = io.StringIO()
+    table = Table(title="what the search yielded")
+    for col in ("iteration", "|B|", "|P|"):
+        table.add_column(col)
+    table.add_row("1", "115", "a|b")
+    print_table(Console(file=out, width=80, force_terminal=False), table)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "what the search yielded"
+    header = next(line for line in lines if "iteration" in line)
+    # four unescaped bars: the two edges and two column breaks, none inside "|B|" or "|P|"
+    assert header.replace("\\|", "").count("|") == 4
+    assert "\\|B\\|" in header and "\\|P\\|" in header
+    row = next(line for line in lines if line.startswith("| 1"))
+    assert "a\\|b" in row and row.replace("\\|", "").count("|") == 4

@@ -87,6 +87,7 @@ loop:
   search_tasks: 150
   task_sample: stratified
   unseen_search_tasks: true
+  search_unimitated_tasks: false
   eval_split: valid_seen
   eval_limit: null
   eval_sample: first
