@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from mctsep.archive import pack
-from mctsep.branch import BRANCHED, BranchError, branch
+from mctsep.branch import BRANCHED, BranchError, branch, redone, stale_timing
 from mctsep.cli.app import main
 from mctsep.collect.writer import pairs_of
 from mctsep.core.folder import FolderError
@@ -117,6 +117,50 @@ def test_a_dpo_change_from_an_archive_keeps_the_search_and_goes_through_the_cli(
     history = json.loads((again / BRANCHED).read_text())
     assert [list(h["changed"]) for h in history] == [
         ["parallel.workers", "train.rpo_alpha"], ["train.beta"]]
+
+
+def test_an_sft_on_b_change_redoes_sft_on_b_its_eval_and_dpo_and_keeps_the_search(
+    finished: tuple[Path, object], tmp_path: Path
+) -> None:
+    source, guide = finished
+    src, out = RunLayout(source), tmp_path / "b_epochs"
+    said: list[str] = []
+    assert branch(source, out, ["train.b_epochs=3"], say=said.append) == {
+        "train.b_epochs": (None, 3.0)}
+    layout = RunLayout(out)
+    assert (layout.search(1) / "summary.json").is_file()  # the search and its rows are kept
+    assert (layout.adapter(0) / WEIGHTS).read_bytes() == (src.adapter(0) / WEIGHTS).read_bytes()
+    assert not layout.adapter_sft(1).exists() and not layout.eval_sft(1).exists()
+    assert not layout.adapter(1).exists() and not layout.eval(1).exists()
+    timings = json.loads(layout.timings.read_text())
+    assert "iteration 1: search" in timings and "iteration 1: SFT on B" not in timings
+    assert "iteration 1: eval after SFT on B" not in timings
+    assert "SFT on B, its evaluation" in said[0]
+
+    resumed: list[str] = []
+    Pipeline(load_config(out), out, say=resumed.append, policy_factory=lambda _a: guide).run()
+    assert any(m.startswith("iteration 1: SFT on") for m in resumed)
+    assert not any(m.startswith(("phase 1: SFT", "iteration 1: MCTS")) for m in resumed)
+    log = json.loads((layout.adapter_sft(1) / "training_log.json").read_text())
+    # SFT on B trained with b_epochs in place of epochs; expert SFT's record is the source's
+    assert log["config"]["epochs"] == 3.0
+    expert = json.loads((layout.adapter(0) / "training_log.json").read_text())
+    assert expert["config"]["epochs"] == load_config(out).train.epochs != 3.0
+    assert (layout.eval_sft(1) / "eval.json").is_file() and (layout.eval(1) / "eval.json").is_file()
+
+
+def test_an_sft_on_b_change_keeps_the_without_b_ablation(tmp_path: Path) -> None:
+    """w/o B is DPO on P from the expert-SFT adapter: it reads nothing of SFT on B."""
+    layout = RunLayout(tmp_path)
+    ablation = layout.without_b
+    ablation.mkdir(parents=True)
+    stale = redone(layout, {"train.b_epochs": (None, 2.0)})
+    assert layout.without_b.parent not in stale
+    assert layout.without_b.parent in redone(layout, {"train.rpo_alpha": (0.0, 1.0)})
+    assert stale_timing("ablation w/o B: eval", {"train.rpo_alpha": (0.0, 1.0)})
+    assert not stale_timing("ablation w/o B: eval", {"train.b_epochs": (None, 2.0)})
+    assert stale_timing("iteration 1: SFT on B", {"train.b_epochs": (None, 2.0)})
+    assert not stale_timing("iteration 1: SFT on B", {"train.rpo_alpha": (0.0, 1.0)})
 
 
 @pytest.mark.parametrize(("sets", "message"), [

@@ -13,11 +13,14 @@ What may change, and what it redoes:
   derived again from the source's trees (its ``summary.json``, the search's marker, is removed;
   the search stage then finds every tree and only rewrites the rows), then DPO onwards.
 - DPO's own settings (``DPO_ONLY``): iteration 1's DPO on P and everything after it.
+- SFT on B's own settings (``SFT_ON_B_ONLY``): iteration 1's SFT on B, its evaluation, and DPO
+  onwards (DPO starts from the SFT-on-B adapter); the w/o B ablation, which never reads B, is kept.
 - Where and how fast the run runs (``NOT_READ``): nothing.
 
 Everything after iteration 1's DPO depends on it (the w/o B ablation trains on its rows, iteration
 2 searches with its adapter), so those stages go too; phase 1, iteration 1's search, SFT on B and
-its evaluation, and the base model's evaluation are kept byte for byte, with their wall times. Any
+its evaluation (unless SFT on B's settings change), and the base model's evaluation are kept byte
+for byte, with their wall times. Any
 other setting is read by phase 1 or the search: refused, naming ``mctsep run --imitation-from``,
 which takes phase 1 when it does not read the setting. The branch is assembled in a hidden
 staging folder and renamed into place last, so a refused or killed branch leaves nothing.
@@ -42,6 +45,7 @@ from mctsep.core.layout import RunLayout
 
 BRANCHED = "branched.json"
 MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
+SFT_ON_B_ONLY = ("train.b_epochs",)
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")
@@ -68,22 +72,35 @@ def changed_settings(before: RunConfig, after: RunConfig) -> dict[str, tuple[Any
 def check_changes(changed: dict[str, tuple[Any, Any]]) -> None:
     """Refuse a change that a stage the branch keeps has read."""
     for key in changed:
-        if key not in MINING and key not in DPO_ONLY and not _free(key):
+        if key not in (*MINING, *DPO_ONLY, *SFT_ON_B_ONLY) and not _free(key):
             raise BranchError(
                 f"--set {key}: phase 1 or the search reads it, and a branch keeps their files; "
                 "start a new run (`mctsep run --imitation-from SOURCE` takes phase 1 when it "
                 "does not read the setting). A branch changes P's mining "
-                f"({', '.join(MINING)}) and DPO's settings ({', '.join(DPO_ONLY)})")
+                f"({', '.join(MINING)}), DPO's settings ({', '.join(DPO_ONLY)}) and SFT on "
+                f"B's ({', '.join(SFT_ON_B_ONLY)})")
+
+
+def _sft_on_b_only(changed: dict[str, tuple[Any, Any]]) -> bool:
+    """Every change that is not free is SFT on B's: the w/o B ablation (DPO on P from the
+    expert-SFT adapter) does not read it."""
+    return all(k in SFT_ON_B_ONLY or _free(k) for k in changed)
 
 
 def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]:
-    """The files and folders the changes make stale: iteration 1's DPO and all after it, and with
-    a mining change iteration 1's search marker (its rows are derived again from the trees)."""
+    """The files and folders the changes make stale: iteration 1's DPO and all after it, with
+    an SFT-on-B change iteration 1's SFT on B and its evaluation, and with a mining change
+    iteration 1's search marker (its rows are derived again from the trees)."""
     if all(_free(k) for k in changed):
         return []
     it = layout.iteration(1)
-    stale = [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
-             it / "dpo_log.json", it / "preference.json", layout.eval(1), layout.without_b.parent]
+    stale = []
+    if any(k in SFT_ON_B_ONLY for k in changed):
+        stale += [layout.adapter_sft(1), it / "sft_log.json", layout.eval_sft(1)]
+    stale += [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
+              it / "dpo_log.json", it / "preference.json", layout.eval(1)]
+    if not _sft_on_b_only(changed):
+        stale.append(layout.without_b.parent)
     stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
     if any(k in MINING for k in changed):
         stale.append(layout.search(1) / "summary.json")
@@ -91,10 +108,14 @@ def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]
     return [p for p in stale if p.exists()]
 
 
-def _stale_timing(stage: str) -> bool:
+def stale_timing(stage: str, changed: dict[str, tuple[Any, Any]]) -> bool:
     """A ``timings.json`` stage whose files ``redone`` removes."""
-    if stage.startswith(("iteration 1: DPO", "iteration 1: eval after DPO", "ablation w/o B")):
+    if stage.startswith(("iteration 1: DPO", "iteration 1: eval after DPO")):
         return True
+    if stage.startswith("ablation w/o B"):
+        return not _sft_on_b_only(changed)
+    if stage.startswith(("iteration 1: SFT on B", "iteration 1: eval after SFT on B")):
+        return any(k in SFT_ON_B_ONLY for k in changed)
     head = stage.split(":", 1)[0]
     if head.startswith("iteration ") and head.removeprefix("iteration ").isdigit():
         return int(head.removeprefix("iteration ")) >= 2
@@ -137,7 +158,7 @@ def branch(source: Path, out: Path, sets: list[str],
         remined = any(k in MINING for k in changed)
         if layout.timings.is_file():
             kept = {k: v for k, v in read_json(layout.timings, dict).items()
-                    if not _stale_timing(k)}
+                    if not stale_timing(k, changed)}
             write_json(layout.timings, kept, indent=1)
         save_config(after, layout)
         _record_settings(staging, flatten(run_settings(after)), changed)
@@ -153,8 +174,12 @@ def branch(source: Path, out: Path, sets: list[str],
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     what = ", ".join(f"{k} {v[0]} -> {v[1]}" for k, v in changed.items())
-    redo = "iteration 1's B and P from its trees, then DPO on P" if remined else (
-        "iteration 1's DPO on P" if stale else "nothing")
+    if remined:
+        redo = "iteration 1's B and P from its trees, then DPO on P"
+    elif any(k in SFT_ON_B_ONLY for k in changed):
+        redo = "iteration 1's SFT on B, its evaluation, then DPO on P"
+    else:
+        redo = "iteration 1's DPO on P" if stale else "nothing"
     say(f"branched {source} -> {out} ({what}); `mctsep run --resume {out}` redoes {redo} and "
         "the stages after it")
     return changed

@@ -328,7 +328,7 @@ class Pipeline:
                 _copy_adapter(self.layout.adapter(i - 1), pending)
                 return
             self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
-            train_sft(self.base_model, rows, pending, self.cfg.train,
+            train_sft(self.base_model, rows, pending, self.cfg.train.for_b(),
                       adapter=self.layout.adapter(i - 1), callbacks=self._bar(f"iter {i}: SFT"))
 
         def logs(pending: Path) -> None:

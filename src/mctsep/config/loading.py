@@ -55,6 +55,7 @@ INTRODUCED: dict[str, Any] = {
     "train.rpo_alpha": 0.0,
     # before it the search sampled its split whatever phase 1 had imitated
     "loop.search_unimitated_tasks": False,
+    "train.b_epochs": None,
 }
 
 

@@ -240,6 +240,10 @@ class TrainConfig(Section):
     epochs: float = Field(2.0, gt=0, description="Epochs per stage (paper: 2).")
     dpo_epochs: float | None = Field(None, gt=0, description=(
         "None: epochs. P is far smaller than B's rows on a CPU-sized run (ours)."))
+    b_epochs: float | None = Field(None, gt=0, description=(
+        "Epochs of SFT on B (None: epochs). Most of B can be what the policy already plays "
+        "(61% in results/2026-12-24-alfworld-reference): more passes over the few trajectories "
+        "the search found beyond it (ours)."))
     max_steps: int | None = Field(None, ge=1, description=(
         "Caps a stage's optimizer steps (None: epochs decide); for bounded CPU runs."))
     batch_size: int = Field(1, ge=1, description="Per-device batch (paper: 1).")
@@ -294,6 +298,11 @@ class TrainConfig(Section):
         "A vision-language base model: DPO trains the vision tower's LoRA too (paper, "
         "multi-modal DPO: false, 'only the backbone is fine-tuned'); the tower's LoRA from SFT "
         "is kept, frozen."))
+
+    def for_b(self) -> TrainConfig:
+        """The settings SFT on B trains with: ``b_epochs`` in place of ``epochs`` when set."""
+        return self if self.b_epochs is None else self.model_copy(
+            update={"epochs": self.b_epochs})
 
 
 class LoopConfig(Section):
