@@ -139,3 +139,35 @@ def test_audit_command_names_a_missing_file(
 ) -> None:
     assert main(["audit", str(tmp_path / "nope.jsonl")]) == 2
     assert "pass a dpo.jsonl written by `mctsep search`" in capsys.readouterr().err
+
+
+def test_a_killed_audit_resumes_from_its_partial_verdicts(
+    alfworld_data: Path, alfworld_tasks: AlfworldTasks, alfworld_env: AlfworldEnv,
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    monkeypatch.setenv("ALFWORLD_DATA", str(alfworld_data))
+    task = _task(alfworld_tasks)
+    alfworld_env.reset(task)
+    plan = alfworld_env.expert() or []
+    rows = [_row(task, [], plan[0], "inventory"), _row(task, [plan[0]], plan[1], "inventory")]
+    pairs = tmp_path / "dpo.jsonl"
+    pairs.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    out = tmp_path / "audit.json"
+    partial = tmp_path / "audit.json.partial.jsonl"
+    # the first row's verdict as a killed attempt appended it, with plan lengths the planner
+    # would never give (so a verdict asked again would differ), then a line torn by the kill
+    kept = {"task": task.id, "depth": 0, "chosen": plan[0], "rejected": "inventory",
+            "q_chosen": 0.5, "q_rejected": 0.0, "n_rejected": 1, "plan_chosen": 99,
+            "plan_rejected": 98, "verdict": "disagree"}
+    partial.write_text(json.dumps(kept) + "\n" + '{"task": "half')
+    assert main(["audit", str(pairs), "--out", str(out)]) == 0
+    assert "resuming: 1 of 2 verdicts" in capsys.readouterr().out
+    got = json.loads(out.read_text())["rows"]
+    assert got[0]["plan_chosen"] == 99 and got[0]["verdict"] == "disagree"  # not asked again
+    assert got[1]["verdict"] == "agree" and got[1]["plan_chosen"] == len(plan) - 2
+    assert not partial.exists()  # the finished audit leaves only its verdicts
+
+    # verdicts of other rows are refused, not mixed in
+    partial.write_text(json.dumps({**kept, "chosen": "go to the moon"}) + "\n")
+    assert main(["audit", str(pairs), "--out", str(out)]) == 2
+    assert "delete them to audit these rows from the start" in capsys.readouterr().err

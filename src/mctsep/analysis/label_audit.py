@@ -59,12 +59,19 @@ def audit_pairs(
     tasks: Mapping[str, Task],
     rows: Iterable[Mapping[str, Any]],
     on_row: Callable[[PairAudit], None] | None = None,
+    done: Sequence[PairAudit] = (),
 ) -> list[PairAudit]:
     """One PairAudit per row. A decision point is replayed once and restored for each of its
-    children (the pairs of one node share it; the planner itself takes ~10 ms)."""
+    children (the pairs of one node share it; the planner takes ~10 ms on most states and
+    minutes on a few deep ones, so a long audit is resumed: ``done`` holds the verdicts of the
+    first rows from an earlier attempt, checked against them and not asked again)."""
     replayer = _Replayer(env)
-    out = []
-    for row in rows:
+    out: list[PairAudit] = []
+    for number, row in enumerate(rows):
+        if number < len(done):
+            _check_done(done[number], row, number + 1)
+            out.append(done[number])
+            continue
         task = tasks.get(row["task"])
         if task is None:
             raise EnvError(f"pair row names task {row['task']!r}, which no split of the "
@@ -120,6 +127,20 @@ class _Replayer:
             raise EnvError(f"{task.id}: action {i} '{action}' is not admissible on replay; the "
                            "rows come from another version of the game files")
         self.won = self.env.step(action).won
+
+
+def _check_done(audit: PairAudit, row: Mapping[str, Any], number: int) -> None:
+    same = (audit.task, audit.depth, audit.chosen, audit.rejected) == (
+        row["task"], len(row["actions"]), _reply(row, "chosen"), _reply(row, "rejected"))
+    if not same:
+        raise EnvError(f"row {number} is not the pair the earlier audit's verdict {number} is "
+                       "about: the partial verdicts come from other rows; delete them to audit "
+                       "these rows from the start")
+
+
+def from_json(row: Mapping[str, Any]) -> PairAudit:
+    """A PairAudit from a ``to_json`` row (its ``verdict`` is derived, so it is dropped)."""
+    return PairAudit(**{k: v for k, v in row.items() if k != "verdict"})
 
 
 def counts(audits: Sequence[PairAudit]) -> dict[str, Any]:

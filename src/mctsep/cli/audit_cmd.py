@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -24,7 +27,9 @@ console = Console()
 
 def audit(
     pairs: Path = typer.Argument(..., help="DPO rows: a search's dpo.jsonl (or .jsonl.gz)."),
-    out: Path | None = typer.Option(None, "--out", help="Write every pair's verdict here."),
+    out: Path | None = typer.Option(None, "--out", help=(
+        "Write every pair's verdict here; while it runs, each verdict is also appended to "
+        "OUT.partial.jsonl, from which a killed audit resumes.")),
     env: str = typer.Option("alfworld", "--env", help="An environment with an oracle (alfworld)."),
     data: str | None = typer.Option(None, help="ALFWorld data folder (default: $ALFWORLD_DATA)."),
     preference: Path | None = typer.Option(
@@ -58,9 +63,20 @@ def audit(
     tasks = {t.id: t for split in named or source.splits() for t in source.tasks(split)}
     # A pair may sit deep in a tree; the audit's replays must never hit an episode cap.
     game = make_env(env, max_steps=10_000)
-    with task_progress(console) as bar:
+    partial = None if out is None else out.with_name(out.name + PARTIAL)
+    done = _read_partial(partial, len(rows))
+    if done:
+        console.print(f"resuming: {len(done)} of {len(rows)} verdicts from {partial}",
+                      highlight=False)
+    with task_progress(console) as bar, _appender(partial) as keep:
         job = bar.add_task("asking the planner", total=len(rows))
-        audits = label_audit.audit_pairs(game, tasks, rows, lambda _a: bar.advance(job))
+
+        def on_row(audit: PairAudit) -> None:
+            keep(audit)
+            bar.advance(job)
+
+        bar.advance(job, len(done))
+        audits = label_audit.audit_pairs(game, tasks, rows, on_row, done)
     table = Table(title=f"{pairs.name}: MCTS labels vs the planner")
     for col in ("Q margin >", "pairs", "agree", "disagree", "tie", "agreement"):
         table.add_column(col, justify="right")
@@ -78,7 +94,56 @@ def audit(
         result["oracle_accuracy"] = _oracle(audits, preference)
     if out is not None:
         write_json(out, {**result, "rows": label_audit.to_json(audits)}, indent=1)
+        partial.unlink(missing_ok=True)  # type: ignore[union-attr]
         console.print(f"verdicts -> {out}", highlight=False)
+
+
+PARTIAL = ".partial.jsonl"
+
+
+def _read_partial(partial: Path | None, total: int) -> list[PairAudit]:
+    """The verdicts a killed audit appended, in row order; a torn last line (the kill came
+    mid-write) is dropped and asked again."""
+    from mctsep.analysis.label_audit import from_json
+
+    if partial is None or not partial.is_file():
+        return []
+    done = []
+    for line in partial.read_text().splitlines():
+        try:
+            done.append(from_json(json.loads(line)))
+        except (json.JSONDecodeError, TypeError):
+            break
+    if len(done) > total:
+        raise ConfigError(f"{partial} holds {len(done)} verdicts for {total} rows: it is another "
+                          "audit's; delete it to audit these rows from the start")
+    return done
+
+
+@contextmanager
+def _appender(partial: Path | None) -> Iterator[Callable[[PairAudit], None]]:
+    """Append each new verdict to ``partial`` as one flushed JSON line (None: keep nothing)."""
+    from mctsep.analysis.label_audit import to_json
+
+    if partial is None:
+        yield lambda _a: None
+        return
+    _drop_torn_tail(partial)
+    with partial.open("a") as fh:
+
+        def keep(audit: PairAudit) -> None:
+            fh.write(json.dumps(to_json([audit])[0]) + "\n")
+            fh.flush()
+
+        yield keep
+
+
+def _drop_torn_tail(partial: Path) -> None:
+    """Cut a last line without its newline (a kill mid-write), so appends start on a new line."""
+    if partial.is_file():
+        text = partial.read_text()
+        if text and not text.endswith("\n"):
+            partial.write_text(text[: text.rfind("\n") + 1])
 
 
 def _read_preference(preference: Path) -> dict:
