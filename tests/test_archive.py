@@ -164,11 +164,54 @@ def test_bad_folders_give_one_clear_error(tmp_path: Path) -> None:
         unpack(dest, tmp_path / "fresh")
 
 
+def test_a_branch_packed_against_its_source_stores_only_what_differs(tmp_path: Path) -> None:
+    source = tmp_path / "results" / "run"
+    pack(make_run(tmp_path / "run"), source)
+    branch = tmp_path / "branch"
+    unpack(source, branch)  # as `mctsep branch` takes an archived source
+    (branch / "iter_1" / "search" / "dpo.jsonl").write_text('{"prompt": "q"}\n' * 20)
+    adapter(branch / "iter_1" / "adapter_sft", torch.float16)
+    tree = branch / "iter_1" / "search" / "trees" / "t.json"  # same size and mtime, new content
+    stamp = tree.stat().st_mtime_ns
+    tree.write_text(tree.read_text().replace("1", "2"))
+    os.utime(tree, ns=(stamp, stamp))
+    dest = tmp_path / "results" / "branch"
+    result = pack(branch, dest, base=source)
+    # config.yaml and iter_1/adapter's two files come from the source's archive
+    assert (result.written, result.shared) == (4, 3)
+    assert not (dest / "config.yaml").exists()
+    assert not (dest / "iter_1" / "adapter").exists()
+    manifest = json.loads((dest / MANIFEST).read_text())
+    assert manifest["format"] == 2 and manifest["base"] == "../run"
+    assert manifest["files"]["config.yaml"]["archive"] == "../run"
+    # unpacked, it is the branch; the shared adapter comes back as the source's does
+    fresh, theirs = tmp_path / "fresh", tmp_path / "theirs"
+    unpack(dest, fresh)
+    unpack(source, theirs)
+    for path in sorted(p for p in branch.rglob("*") if p.is_file()):  # unpacked: none hidden
+        rel = path.relative_to(branch)
+        want = path if rel.parts[:2] != ("iter_1", "adapter") else theirs / rel
+        assert (fresh / rel).read_bytes() == want.read_bytes(), rel
+    # packed again without --base: nothing written, the references kept
+    again = pack(branch, dest)
+    assert (again.written, again.unchanged, again.shared) == (0, 7, 0)
+    assert json.loads((dest / MANIFEST).read_text())["base"] == "../run"
+    # the base checked out without the shared file: the branch names what is missing
+    (source / "config.yaml").unlink()
+    with pytest.raises(ArchiveError, match="base archive it names"):
+        unpack(dest, tmp_path / "other")
+    with pytest.raises(ArchiveError, match="not an mctsep archive"):
+        pack(branch, tmp_path / "elsewhere", base=branch)
+
+
 def test_cli_pack_and_unpack(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     run = make_run(tmp_path / "run")
     dest = tmp_path / "archive"
     assert main(["archive", "pack", str(run), str(dest)]) == 0
     assert "5 files written" in capsys.readouterr().out
+    assert main(["archive", "pack", str(run), str(tmp_path / "copy"), "--base", str(dest)]) == 0
+    assert "0 files written" in (out := capsys.readouterr().out)
+    assert "5 in the base archive" in out
     assert main(["archive", "unpack", str(dest), str(tmp_path / "fresh")]) == 0
     assert "mctsep run --resume" in capsys.readouterr().out
     assert (tmp_path / "fresh" / "config.yaml").is_file()

@@ -13,13 +13,13 @@ import pytest
 from mctsep.archive import pack
 from mctsep.branch import BRANCHED, BranchError, branch, redone, stale_timing
 from mctsep.cli.app import main
-from mctsep.collect.writer import pairs_of
+from mctsep.collect.writer import b_of, pairs_of
 from mctsep.core.folder import FolderError
 from mctsep.core.layout import RunLayout
 from mctsep.pipeline import Pipeline, load_config
 from mctsep.provenance import claim, run_settings
 from mctsep.search.tree import Tree
-from mctsep.train.datasets import dpo_rows, read_jsonl
+from mctsep.train.datasets import dpo_rows, read_jsonl, sft_rows
 from tests.test_loop import guide_for, run_config
 
 pytestmark = pytest.mark.slow
@@ -44,15 +44,29 @@ def kept_files(layout: RunLayout) -> list[Path]:
             layout.eval_base / "eval.json", *sorted((layout.search(1) / "trees").glob("*.json"))]
 
 
+def unordered(rows: list[dict]) -> list[str]:
+    """Rows compared as a multiset: the search writes them in task order, not tree-file order."""
+    return sorted(json.dumps(row, sort_keys=True) for row in rows)
+
+
+def trees_of(layout: RunLayout) -> list[Tree]:
+    return [Tree.load(p) for p in sorted((layout.search(1) / "trees").glob("*.json"))]
+
+
+def branched(finished: tuple[Path, object], out: Path, setting: str,
+             said: list[str]) -> tuple[RunLayout, RunLayout]:
+    """The source's layout and the branch's, made with one ``--set``."""
+    source, _ = finished
+    branch(source, out, [setting], say=said.append)
+    return RunLayout(source), RunLayout(out)
+
+
 def test_a_mining_change_derives_p_again_from_the_trees_and_redoes_dpo(
     finished: tuple[Path, object], tmp_path: Path
 ) -> None:
     source, guide = finished
-    src, out = RunLayout(source), tmp_path / "margin"
-    said: list[str] = []
-    changed = branch(source, out, ["search.pair_margin=0.6"], say=said.append)
-    assert changed == {"search.pair_margin": (0.0, 0.6)}
-    layout = RunLayout(out)
+    out, said = tmp_path / "margin", []
+    src, layout = branched(finished, out, "search.pair_margin=0.6", said)
     for path in kept_files(src):
         rel = path.relative_to(source)
         assert (out / rel).read_bytes() == path.read_bytes(), rel
@@ -73,14 +87,9 @@ def test_a_mining_change_derives_p_again_from_the_trees_and_redoes_dpo(
     Pipeline(load_config(out), out, say=resumed.append, policy_factory=lambda _a: guide).run()
     assert not any(m.startswith(("phase 1: SFT", "iteration 1: SFT on")) for m in resumed)
     cfg = load_config(out)
-    trees = [Tree.load(p) for p in sorted((layout.search(1) / "trees").glob("*.json"))]
-    expected = dpo_rows([p for t in trees for p in pairs_of(t, cfg.search)], cfg.policy)
-    def key(row: dict) -> str:
-        return json.dumps(row, sort_keys=True)
-
-    # the same rows (the search writes them in task order, not tree-file order)
-    assert sorted(map(key, read_jsonl(layout.search(1) / "dpo.jsonl"))) == \
-        sorted(map(key, expected))
+    expected = dpo_rows([p for t in trees_of(layout) for p in pairs_of(t, cfg.search)],
+                        cfg.policy)
+    assert unordered(read_jsonl(layout.search(1) / "dpo.jsonl")) == unordered(expected)
     assert len(expected) < len(read_jsonl(src.search(1) / "dpo.jsonl"))  # the margin drops some
     assert (layout.search(1) / "sft.jsonl").read_bytes() == \
         (src.search(1) / "sft.jsonl").read_bytes()
@@ -119,19 +128,23 @@ def test_a_dpo_change_from_an_archive_keeps_the_search_and_goes_through_the_cli(
         ["parallel.workers", "train.rpo_alpha"], ["train.beta"]]
 
 
-def test_an_sft_on_b_change_redoes_sft_on_b_its_eval_and_dpo_and_keeps_the_search(
-    finished: tuple[Path, object], tmp_path: Path
-) -> None:
-    source, guide = finished
-    src, out = RunLayout(source), tmp_path / "b_epochs"
-    said: list[str] = []
-    assert branch(source, out, ["train.b_epochs=3"], say=said.append) == {
-        "train.b_epochs": (None, 3.0)}
-    layout = RunLayout(out)
-    assert (layout.search(1) / "summary.json").is_file()  # the search and its rows are kept
+def assert_sft_on_b_redone(src: RunLayout, layout: RunLayout) -> None:
+    """Expert SFT came over byte for byte; SFT on B, its evaluation and DPO's are gone."""
     assert (layout.adapter(0) / WEIGHTS).read_bytes() == (src.adapter(0) / WEIGHTS).read_bytes()
     assert not layout.adapter_sft(1).exists() and not layout.eval_sft(1).exists()
     assert not layout.adapter(1).exists() and not layout.eval(1).exists()
+
+
+def test_an_sft_on_b_change_redoes_sft_on_b_its_eval_and_dpo_and_keeps_the_search(
+    finished: tuple[Path, object], tmp_path: Path
+) -> None:
+    _, guide = finished
+    out, said = tmp_path / "b_epochs", []
+    src, layout = branched(finished, out, "train.b_epochs=3", said)
+    assert json.loads((out / BRANCHED).read_text())[0]["changed"] == {
+        "train.b_epochs": [None, 3.0]}
+    assert (layout.search(1) / "summary.json").is_file()  # the search and its rows are kept
+    assert_sft_on_b_redone(src, layout)
     timings = json.loads(layout.timings.read_text())
     assert "iteration 1: search" in timings and "iteration 1: SFT on B" not in timings
     assert "iteration 1: eval after SFT on B" not in timings
@@ -149,6 +162,30 @@ def test_an_sft_on_b_change_redoes_sft_on_b_its_eval_and_dpo_and_keeps_the_searc
     assert (layout.eval_sft(1) / "eval.json").is_file() and (layout.eval(1) / "eval.json").is_file()
 
 
+def test_a_b_mining_change_derives_b_again_and_redoes_sft_on_b(
+    finished: tuple[Path, object], tmp_path: Path
+) -> None:
+    _, guide = finished
+    out, said = tmp_path / "beyond_greedy", []
+    src, layout = branched(finished, out, "search.b_rule=beyond_greedy", said)
+    assert json.loads((out / BRANCHED).read_text())[0]["changed"] == {
+        "search.b_rule": ["all", "beyond_greedy"]}
+    assert not (layout.search(1) / "summary.json").exists()
+    assert_sft_on_b_redone(src, layout)
+    assert "B and P from its trees, SFT on B, its evaluation" in said[0]
+
+    Pipeline(load_config(out), out, say=lambda _m: None, policy_factory=lambda _a: guide).run()
+    cfg = load_config(out)
+    expected = sft_rows([t for tree in trees_of(layout) for t in b_of(tree, cfg.search)],
+                        cfg.policy)
+    assert len(expected) < len(read_jsonl(src.search(1) / "sft.jsonl"))  # greedy wins left out
+    assert unordered(read_jsonl(layout.search(1) / "sft.jsonl")) == unordered(expected)
+    # P is mined as before; SFT on B and everything after it trained again
+    assert unordered(read_jsonl(layout.search(1) / "dpo.jsonl")) == \
+        unordered(read_jsonl(src.search(1) / "dpo.jsonl"))
+    assert (layout.adapter_sft(1) / WEIGHTS).is_file() and (layout.eval(1) / "eval.json").is_file()
+
+
 def test_an_sft_on_b_change_keeps_the_without_b_ablation(tmp_path: Path) -> None:
     """w/o B is DPO on P from the expert-SFT adapter: it reads nothing of SFT on B."""
     layout = RunLayout(tmp_path)
@@ -161,6 +198,9 @@ def test_an_sft_on_b_change_keeps_the_without_b_ablation(tmp_path: Path) -> None
     assert not stale_timing("ablation w/o B: eval", {"train.b_epochs": (None, 2.0)})
     assert stale_timing("iteration 1: SFT on B", {"train.b_epochs": (None, 2.0)})
     assert not stale_timing("iteration 1: SFT on B", {"train.rpo_alpha": (0.0, 1.0)})
+    rule = {"search.b_rule": ("all", "beyond_greedy")}
+    assert layout.without_b.parent not in redone(layout, rule)
+    assert stale_timing("iteration 1: SFT on B", rule)
 
 
 @pytest.mark.parametrize(("sets", "message"), [

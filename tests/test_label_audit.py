@@ -4,11 +4,20 @@ from __future__ import annotations
 
 import gzip
 import json
+import time
 from pathlib import Path
 
 import pytest
 
-from mctsep.analysis.label_audit import PairAudit, audit_pairs, by_q_gap, counts, oracle_accuracy
+from mctsep.analysis.label_audit import (
+    PairAudit,
+    audit_pairs,
+    by_q_gap,
+    counts,
+    from_json,
+    oracle_accuracy,
+    to_json,
+)
 from mctsep.cli.app import main
 from mctsep.envs.alfworld import AlfworldEnv, AlfworldTasks
 from mctsep.envs.base import EnvError, Task
@@ -18,6 +27,13 @@ pytestmark = pytest.mark.alfworld
 
 def _task(tasks: AlfworldTasks) -> Task:
     return tasks.tasks("valid_seen")[0]
+
+
+def _started(env: AlfworldEnv, tasks: AlfworldTasks) -> tuple[Task, list[str]]:
+    """The first valid_seen task, reset, and the engine's expert plan from its start."""
+    task = _task(tasks)
+    env.reset(task)
+    return task, env.expert() or []
 
 
 def _row(task: Task, actions: list[str], chosen: str, rejected: str, q: float = 0.5) -> dict:
@@ -30,9 +46,7 @@ def _row(task: Task, actions: list[str], chosen: str, rejected: str, q: float = 
 def test_planner_steps_count_down_along_the_expert_plan(
     alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
 ) -> None:
-    task = _task(alfworld_tasks)
-    alfworld_env.reset(task)
-    plan = alfworld_env.expert() or []
+    task, plan = _started(alfworld_env, alfworld_tasks)
     seen = [alfworld_env.planner_steps()]
     for action in plan:
         alfworld_env.step(action)
@@ -43,9 +57,8 @@ def test_planner_steps_count_down_along_the_expert_plan(
 def test_fast_restore_still_matches_replay_after_planning(
     alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
 ) -> None:
-    task = _task(alfworld_tasks)
-    alfworld_env.reset(task)
-    first = (alfworld_env.expert() or [])[0]
+    task, plan = _started(alfworld_env, alfworld_tasks)
+    first = plan[0]
     alfworld_env.step(first)
     snap = alfworld_env.snapshot()
     alfworld_env.planner_steps()
@@ -60,9 +73,7 @@ def test_fast_restore_still_matches_replay_after_planning(
 def test_verdicts_follow_the_plan_lengths(
     alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
 ) -> None:
-    task = _task(alfworld_tasks)
-    alfworld_env.reset(task)
-    plan = alfworld_env.expert() or []
+    task, plan = _started(alfworld_env, alfworld_tasks)
     idle = "inventory"  # changes nothing: the plan stays as long as before
     rows = [_row(task, [], plan[0], idle), _row(task, [], idle, plan[0], q=0.05),
             _row(task, plan[:1], "look", idle)]
@@ -70,9 +81,43 @@ def test_verdicts_follow_the_plan_lengths(
     assert [a.verdict for a in audits] == ["agree", "disagree", "tie"]
     assert (audits[0].plan_chosen, audits[0].plan_rejected) == (len(plan) - 1, len(plan))
     assert counts(audits) == {"pairs": 3, "agree": 1, "disagree": 1, "tie": 1,
-                              "agreement": 0.5}
+                              "undecided": 0, "agreement": 0.5}
     kept = {r["margin"]: r["pairs"] for r in by_q_gap(audits, (0.0, 0.1))}
     assert kept == {0.0: 3, 0.1: 2}
+
+
+def test_the_time_limited_planner_gives_the_in_process_verdicts(
+    alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks
+) -> None:
+    task, plan = _started(alfworld_env, alfworld_tasks)
+    rows = [_row(task, [], plan[0], "inventory"), _row(task, plan[:1], "look", plan[1]),
+            _row(task, plan[:2], plan[2], "inventory")]
+    in_process = audit_pairs(alfworld_env, {task.id: task}, rows)
+    forked = audit_pairs(alfworld_env, {task.id: task}, rows, plan_seconds=60)
+    assert forked == in_process
+    assert not any(a.undecided for a in forked)
+    # the children planned on copies: this process's game still plays the plan out
+    alfworld_env.reset(task)
+    assert [alfworld_env.step(a).won for a in plan][-1]
+
+
+def test_a_plan_past_the_time_limit_leaves_the_pair_undecided(
+    alfworld_env: AlfworldEnv, alfworld_tasks: AlfworldTasks, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    task, plan = _started(alfworld_env, alfworld_tasks)
+
+    def stuck() -> int:  # what fast-downward does on the reference run's worst kitchen
+        time.sleep(120)
+        return 1
+
+    monkeypatch.setattr(alfworld_env, "steps_to_goal", stuck)
+    audits = audit_pairs(alfworld_env, {task.id: task}, [_row(task, [], plan[0], "inventory")],
+                         plan_seconds=0.5)
+    assert audits[0].verdict == "undecided"
+    assert (audits[0].plan_chosen, audits[0].plan_rejected) == (None, None)
+    assert counts(audits) == {"pairs": 1, "agree": 0, "disagree": 0, "tie": 0, "undecided": 1,
+                              "agreement": None}
+    assert from_json(to_json(audits)[0]) == audits[0]
 
 
 def test_an_unreachable_goal_loses_to_any_plan() -> None:
@@ -107,14 +152,21 @@ def test_rows_that_do_not_replay_are_named(
         audit_pairs(alfworld_env, {task.id: task}, [_row(task, ["fly to the moon"], "a", "b")])
 
 
+def _first_task_and_plan(
+    alfworld_data: Path, alfworld_tasks: AlfworldTasks, alfworld_env: AlfworldEnv,
+    monkeypatch: pytest.MonkeyPatch,
+) -> tuple[Task, list[str]]:
+    """The CLI tests' setup: the command finds the games through ALFWORLD_DATA; the first
+    task and its expert plan give rows the planner can replay."""
+    monkeypatch.setenv("ALFWORLD_DATA", str(alfworld_data))
+    return _started(alfworld_env, alfworld_tasks)
+
+
 def test_audit_command_writes_verdicts(
     alfworld_data: Path, alfworld_tasks: AlfworldTasks, alfworld_env: AlfworldEnv,
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
 ) -> None:
-    monkeypatch.setenv("ALFWORLD_DATA", str(alfworld_data))
-    task = _task(alfworld_tasks)
-    alfworld_env.reset(task)
-    plan = alfworld_env.expert() or []
+    task, plan = _first_task_and_plan(alfworld_data, alfworld_tasks, alfworld_env, monkeypatch)
     pairs = tmp_path / "dpo.jsonl.gz"
     with gzip.open(pairs, "wt") as fh:
         fh.write(json.dumps(_row(task, [], plan[0], "inventory")) + "\n")
@@ -145,10 +197,7 @@ def test_a_killed_audit_resumes_from_its_partial_verdicts(
     alfworld_data: Path, alfworld_tasks: AlfworldTasks, alfworld_env: AlfworldEnv,
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
 ) -> None:
-    monkeypatch.setenv("ALFWORLD_DATA", str(alfworld_data))
-    task = _task(alfworld_tasks)
-    alfworld_env.reset(task)
-    plan = alfworld_env.expert() or []
+    task, plan = _first_task_and_plan(alfworld_data, alfworld_tasks, alfworld_env, monkeypatch)
     rows = [_row(task, [], plan[0], "inventory"), _row(task, [plan[0]], plan[1], "inventory")]
     pairs = tmp_path / "dpo.jsonl"
     pairs.write_text("".join(json.dumps(r) + "\n" for r in rows))

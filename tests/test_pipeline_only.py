@@ -52,9 +52,18 @@ def test_a_stage_whose_inputs_are_not_there_is_refused_naming_them(
 ) -> None:
     root = tmp_path / "run"
     pipeline = Pipeline(run_config(base_model), root)
-    with pytest.raises(ConfigError, match=r"iter_1/search/summary.json.*run that stage first"):
+    with pytest.raises(ConfigError, match=r"iter_1/search/summary.json, which 'iteration 1: "
+                       r"search' writes .*add --only 'iteration 1: search'"):
         pipeline.run(only=["iteration 1: SFT on B"])
     assert not RunLayout(root).timings.exists()
+    # every file a stage reads is some earlier stage's output, the w/o B ablation's too
+    cfg = run_config(base_model)
+    cfg = cfg.model_copy(update={"loop": cfg.loop.model_copy(update={"eval_without_b": True})})
+    planned = Pipeline(cfg, root).plan()
+    assert "ablation w/o B: DPO on P" in [s.name for s in planned]
+    for i, step in enumerate(planned):
+        for need in step.needs:
+            assert any(need in s.writes for s in planned[:i]), (step.name, need)
 
 
 def test_an_unknown_stage_is_refused_before_anything_is_written(

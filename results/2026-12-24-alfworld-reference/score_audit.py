@@ -40,11 +40,12 @@ def main() -> None:
     for row, verdict in zip(union, verdicts, strict=False):  # a partial audit is a prefix
         audit = from_json(verdict)
         plans[key(row["task"], row["actions"], audit.chosen, audit.rejected)] = {
-            audit.chosen: audit.plan_chosen, audit.rejected: audit.plan_rejected}
+            audit.chosen: audit.plan_chosen, audit.rejected: audit.plan_rejected,
+            "undecided": audit.undecided}
     print(f"{len(verdicts)} of {len(union)} distinct pairs audited"
           + ("" if final.is_file() else " (partial)"))
-    print("| rule | pairs | audited | agree | disagree | tie | agreement | tie share |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| rule | pairs | audited | agree | disagree | tie | undecided | agreement | tie share |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for rule in RULES:
         rows = read_jsonl(AUDIT / f"dpo_{rule}.jsonl.gz")
         n: Counter[str] = Counter()
@@ -55,16 +56,18 @@ def main() -> None:
                 n[from_json(verdict_fields(plan, chosen, rejected)).verdict] += 1
         audited, decided = sum(n.values()), n["agree"] + n["disagree"]
         rate = f"{n['agree'] / decided:.2f}" if decided else "-"
-        ties = f"{n['tie'] / audited:.2f}" if audited else "-"
+        # the tie share among pairs the planner answered (undecided ones are neither)
+        answered = decided + n["tie"]
+        ties = f"{n['tie'] / answered:.2f}" if answered else "-"
         print(f"| {rule} | {len(rows)} | {audited} | {n['agree']} | {n['disagree']} | "
-              f"{n['tie']} | {rate} | {ties} |")
+              f"{n['tie']} | {n['undecided']} | {rate} | {ties} |")
 
 
 def verdict_fields(plan: dict, chosen: str, rejected: str) -> dict:
     """A PairAudit's fields for this rule's order of the pair (only the plans decide)."""
     return {"task": "", "depth": 0, "chosen": chosen, "rejected": rejected, "q_chosen": 0.0,
             "q_rejected": 0.0, "n_rejected": 0, "plan_chosen": plan[chosen],
-            "plan_rejected": plan[rejected]}
+            "plan_rejected": plan[rejected], "undecided": plan["undecided"]}
 
 
 if __name__ == "__main__":

@@ -17,6 +17,12 @@ them, and the archive then stores them bit for bit. The manifest says which file
 
 Not archived: hidden files (locks, a stage's ``.pending`` or ``.tmp`` folder: a half-finished
 stage is redone on resume) and ``report/`` (``mctsep report`` draws it again from the files).
+
+A branch (``mctsep branch``) shares most of its files with its source run: packed with
+``base=`` the source's archive, a file whose size, mtime and content equal the base's is not
+stored again; its manifest entry names the archive that holds it (``"archive"``, a path relative
+to this one, so the two move together in a clone). A branch of 11 MB of new stages then commits
+11 MB, not the source's 41 MB again.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ from mctsep.core.files import read_json
 
 MANIFEST = "ARCHIVE.json"
 FORMAT = 1
+FORMAT_WITH_BASE = 2  # some entries are stored by another archive ("archive" in the entry)
+READABLE = (FORMAT, FORMAT_WITH_BASE)
 ADAPTER_FILE = "adapter_model.safetensors"
 # the report (`mctsep report` draws it again from the files): report.html, plots/, trees/ at the
 # run's top level (a search's trees lie deeper, in iter_<i>/search/trees/, and are archived)
@@ -55,7 +63,8 @@ class PackResult:
     written: int  # files (re)written this time
     unchanged: int  # files the last pack already holds
     removed: int  # stored files whose source is gone
-    bytes: int  # the archive's size after packing
+    bytes: int  # the archive's size after packing (its own files)
+    shared: int = 0  # files the base archive holds, referenced and not stored again
 
 
 def is_archive(folder: Path) -> bool:
@@ -77,6 +86,37 @@ def _sources(run: Path) -> list[Path]:
 
 def _stored_name(rel: str) -> str:
     return f"{rel}.gz" if rel.endswith(GZIPPED) else rel
+
+
+def _holder(archive: Path, entry: dict[str, Any]) -> Path:
+    """The archive that stores a manifest entry's file: ``archive``, or the base it names."""
+    return Path(archive) / entry["archive"] if "archive" in entry else Path(archive)
+
+
+def stored_path(archive: Path, entry: dict[str, Any]) -> Path:
+    """Where a manifest entry's file lies."""
+    return _holder(archive, entry) / entry["stored"]
+
+
+def _read_manifest(archive: Path) -> dict[str, Any]:
+    manifest = read_json(Path(archive) / MANIFEST, dict)
+    if manifest.get("format") not in READABLE:
+        raise ArchiveError(f"{Path(archive) / MANIFEST}: archive format "
+                           f"{manifest.get('format')!r}, this mctsep reads formats "
+                           f"{', '.join(map(str, READABLE))}: unpack it with the mctsep that "
+                           "wrote it")
+    return manifest
+
+
+def _same_as_stored(src: Path, rel: str, stored: Path, entry: dict[str, Any]) -> bool:
+    """``src`` holds what ``stored`` (another archive's file for ``rel``) restores to. A rounded
+    adapter cannot be compared (the archive holds it in 16 bits); its size and mtime decide."""
+    if "rounded_to" in entry:
+        return True
+    if entry["stored"] != rel:
+        with gzip.open(stored, "rb") as fh:
+            return fh.read() == src.read_bytes()
+    return stored.read_bytes() == src.read_bytes()
 
 
 def _tmp(path: Path) -> Path:
@@ -141,8 +181,10 @@ def round_adapter(folder: Path, dtype: str | None) -> bool:
 
 
 def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
-         say: Callable[[str], None] | None = None) -> PackResult:
-    """Bring archive ``dest`` up to date with run folder ``run``."""
+         say: Callable[[str], None] | None = None, base: Path | None = None) -> PackResult:
+    """Bring archive ``dest`` up to date with run folder ``run``; with ``base`` (another
+    archive, e.g. the source of a branch), files the base holds unchanged are referenced, not
+    stored again."""
     run, dest = Path(run), Path(dest)
     if adapter_dtype not in SIXTEEN_BITS:
         raise ArchiveError(f"adapter_dtype={adapter_dtype!r}: choose float16 or bfloat16")
@@ -151,21 +193,37 @@ def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
     if dest.exists() and any(dest.iterdir()) and not is_archive(dest):
         raise ArchiveError(f"{dest} exists and is not an mctsep archive (no {MANIFEST}): "
                            "choose an empty or new folder")
-    old: dict[str, Any] = read_json(dest / MANIFEST, dict)["files"] if is_archive(dest) else {}
+    if base is not None and not is_archive(base):
+        raise ArchiveError(f"--base {base}: not an mctsep archive (no {MANIFEST}); pass the "
+                           "archive the run was branched from")
+    if base is not None and Path(base).resolve() == dest.resolve():
+        raise ArchiveError(f"--base {base} is the archive being packed: pass the source's")
+    last: dict[str, Any] = _read_manifest(dest) if is_archive(dest) else {}
+    old: dict[str, Any] = last.get("files", {})
+    shared_from: dict[str, Any] = {} if base is None else _read_manifest(base)["files"]
     files: dict[str, Any] = {}
-    written = unchanged = 0
+    written = unchanged = shared = 0
     for src in _sources(run):
         rel = src.relative_to(run).as_posix()
         stat = src.stat()
         entry: dict[str, Any] = {"stored": _stored_name(rel), "size": stat.st_size,
                                  "mtime_ns": stat.st_mtime_ns}
         before = old.get(rel)
-        target = dest / entry["stored"]
         if (before and before["size"] == entry["size"] and before["mtime_ns"] == entry["mtime_ns"]
-                and target.is_file()):
+                and stored_path(dest, before).is_file()):
             files[rel] = before
             unchanged += 1
             continue
+        theirs = shared_from.get(rel)
+        if base is not None and theirs and theirs["size"] == entry["size"] \
+                and theirs["mtime_ns"] == entry["mtime_ns"]:
+            held = stored_path(base, theirs)
+            if held.is_file() and _same_as_stored(src, rel, held, theirs):
+                holder = _holder(base, theirs).resolve()  # a base's base: the one that holds it
+                files[rel] = {**theirs, "archive": os.path.relpath(holder, dest.resolve())}
+                shared += 1
+                continue
+        target = dest / entry["stored"]
         target.parent.mkdir(parents=True, exist_ok=True)
         if src.name == ADAPTER_FILE:
             dtypes = tensor_dtypes(src)
@@ -181,18 +239,24 @@ def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
             _copy(src, target)
         files[rel] = entry
         written += 1
-    stored = {e["stored"] for e in files.values()}
+    own = [e for e in files.values() if "archive" not in e]
+    stored = {e["stored"] for e in own}
     removed = 0
-    for rel, entry in old.items():
-        if rel not in files and entry["stored"] not in stored:
+    for entry in old.values():  # this archive's own files no entry stores any more
+        if "archive" not in entry and entry["stored"] not in stored:
             (dest / entry["stored"]).unlink(missing_ok=True)
             removed += 1
-    write_json(dest / MANIFEST, {"format": FORMAT, "run": str(run), "files": files}, indent=1)
-    size = sum((dest / e["stored"]).stat().st_size for e in files.values())
+    manifest: dict[str, Any] = {"format": FORMAT, "run": str(run), "files": files}
+    if len(own) < len(files):  # the base as given now, or as the last pack recorded it
+        named = last.get("base") if base is None else os.path.relpath(Path(base).resolve(),
+                                                                      dest.resolve())
+        manifest = {**manifest, "format": FORMAT_WITH_BASE, "base": named}
+    write_json(dest / MANIFEST, manifest, indent=1)
+    size = sum((dest / e["stored"]).stat().st_size for e in own)
     if say is not None and written + removed:
         say(f"archived {run} -> {dest}: {written} files written, {unchanged} unchanged, "
-            f"{size / 2**20:.1f} MB")
-    return PackResult(written, unchanged, removed, size)
+            f"{shared} in the base archive, {size / 2**20:.1f} MB")
+    return PackResult(written, unchanged, removed, size, shared)
 
 
 def recorded_run(dest: Path) -> Path:
@@ -213,19 +277,17 @@ def unpack(dest: Path, run: Path, only: str | None = None) -> int:
     if not is_archive(dest):
         raise ArchiveError(f"{dest} is not an mctsep archive (no {MANIFEST}): pack one with "
                            "`mctsep archive pack RUN DEST`")
-    manifest = read_json(dest / MANIFEST, dict)
-    if manifest.get("format") != FORMAT:
-        raise ArchiveError(f"{dest / MANIFEST}: archive format {manifest.get('format')!r}, this "
-                           f"mctsep reads format {FORMAT}: unpack it with the mctsep that wrote it")
+    manifest = _read_manifest(dest)
     written = 0
     name = None if only is None else only.strip("/")
     for rel, entry in manifest["files"].items():
         if name is not None and rel != name and not rel.startswith(f"{name}/"):
             continue
-        src, target = dest / entry["stored"], run / rel
+        src, target = stored_path(dest, entry), run / rel
         if not src.is_file():
-            raise ArchiveError(f"{src} is listed in {MANIFEST} but missing: the archive is "
-                               "incomplete (check it out again, or pack it again from the run)")
+            raise ArchiveError(f"{src} is listed in {dest / MANIFEST} but missing: the archive "
+                               "(or the base archive it names) is incomplete (check it out "
+                               "again, or pack it again from the run)")
         if target.is_file() and target.stat().st_mtime_ns >= entry["mtime_ns"]:
             continue
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -264,11 +326,11 @@ def usable_adapter(path: Path, cache: Path | None = None) -> Path:
     if found is None:
         return path
     archive, rel = found
-    entries = read_json(archive / MANIFEST, dict)["files"]
+    entries = _read_manifest(archive)["files"]
     mine = sorted(k for k in entries if k.startswith(f"{rel}/"))
     digest = hashlib.sha256()
     for name in mine:
-        stored = archive / entries[name]["stored"]
+        stored = stored_path(archive, entries[name])
         if not stored.is_file():
             raise ArchiveError(f"{stored} is listed in {MANIFEST} but missing: the archive is "
                                "incomplete (check it out again)")

@@ -12,6 +12,8 @@ What may change, and what it redoes:
 - P's mining (``MINING``): the search's trees do not depend on it, so iteration 1's B and P are
   derived again from the source's trees (its ``summary.json``, the search's marker, is removed;
   the search stage then finds every tree and only rewrites the rows), then DPO onwards.
+- B's mining (``B_MINING``): the same re-derivation, and, since B changes, SFT on B and its
+  evaluation as for SFT on B's own settings.
 - DPO's own settings (``DPO_ONLY``): iteration 1's DPO on P and everything after it.
 - SFT on B's own settings (``SFT_ON_B_ONLY``): iteration 1's SFT on B, its evaluation, and DPO
   onwards (DPO starts from the SFT-on-B adapter); the w/o B ablation, which never reads B, is kept.
@@ -45,7 +47,8 @@ from mctsep.core.layout import RunLayout
 
 BRANCHED = "branched.json"
 MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
-SFT_ON_B_ONLY = ("train.b_epochs",)
+B_MINING = ("search.b_rule",)
+SFT_ON_B_ONLY = ("train.b_epochs", *B_MINING)
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")
@@ -77,14 +80,24 @@ def check_changes(changed: dict[str, tuple[Any, Any]]) -> None:
                 f"--set {key}: phase 1 or the search reads it, and a branch keeps their files; "
                 "start a new run (`mctsep run --imitation-from SOURCE` takes phase 1 when it "
                 "does not read the setting). A branch changes P's mining "
-                f"({', '.join(MINING)}), DPO's settings ({', '.join(DPO_ONLY)}) and SFT on "
-                f"B's ({', '.join(SFT_ON_B_ONLY)})")
+                f"({', '.join(MINING)}), DPO's settings ({', '.join(DPO_ONLY)}), B's mining and "
+                f"SFT on B's ({', '.join(SFT_ON_B_ONLY)})")
 
 
 def _sft_on_b_only(changed: dict[str, tuple[Any, Any]]) -> bool:
     """Every change that is not free is SFT on B's: the w/o B ablation (DPO on P from the
     expert-SFT adapter) does not read it."""
     return all(k in SFT_ON_B_ONLY or _free(k) for k in changed)
+
+
+def _remines(changed: dict[str, tuple[Any, Any]]) -> bool:
+    """Some change is B's or P's mining, so iteration 1's rows are derived again from its trees."""
+    return any(k in (*MINING, *B_MINING) for k in changed)
+
+
+def _touches_sft_on_b(changed: dict[str, tuple[Any, Any]]) -> bool:
+    """Some change is SFT on B's own, so iteration 1's SFT on B and its evaluation are redone."""
+    return any(k in SFT_ON_B_ONLY for k in changed)
 
 
 def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]:
@@ -95,14 +108,14 @@ def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]
         return []
     it = layout.iteration(1)
     stale = []
-    if any(k in SFT_ON_B_ONLY for k in changed):
+    if _touches_sft_on_b(changed):
         stale += [layout.adapter_sft(1), it / "sft_log.json", layout.eval_sft(1)]
     stale += [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
               it / "dpo_log.json", it / "preference.json", layout.eval(1)]
     if not _sft_on_b_only(changed):
         stale.append(layout.without_b.parent)
     stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
-    if any(k in MINING for k in changed):
+    if _remines(changed):
         stale.append(layout.search(1) / "summary.json")
     stale += [layout.root / name for name in REPORT]
     return [p for p in stale if p.exists()]
@@ -115,7 +128,7 @@ def stale_timing(stage: str, changed: dict[str, tuple[Any, Any]]) -> bool:
     if stage.startswith("ablation w/o B"):
         return not _sft_on_b_only(changed)
     if stage.startswith(("iteration 1: SFT on B", "iteration 1: eval after SFT on B")):
-        return any(k in SFT_ON_B_ONLY for k in changed)
+        return _touches_sft_on_b(changed)
     head = stage.split(":", 1)[0]
     if head.startswith("iteration ") and head.removeprefix("iteration ").isdigit():
         return int(head.removeprefix("iteration ")) >= 2
@@ -155,7 +168,7 @@ def branch(source: Path, out: Path, sets: list[str],
         stale = redone(layout, changed)
         for path in stale:
             shutil.rmtree(path) if path.is_dir() else path.unlink()
-        remined = any(k in MINING for k in changed)
+        remined = _remines(changed)
         if layout.timings.is_file():
             kept = {k: v for k, v in read_json(layout.timings, dict).items()
                     if not stale_timing(k, changed)}
@@ -175,8 +188,9 @@ def branch(source: Path, out: Path, sets: list[str],
         shutil.rmtree(staging, ignore_errors=True)
     what = ", ".join(f"{k} {v[0]} -> {v[1]}" for k, v in changed.items())
     if remined:
-        redo = "iteration 1's B and P from its trees, then DPO on P"
-    elif any(k in SFT_ON_B_ONLY for k in changed):
+        redo = "iteration 1's B and P from its trees, " + (
+            "SFT on B, its evaluation, " if _touches_sft_on_b(changed) else "") + "then DPO on P"
+    elif _touches_sft_on_b(changed):
         redo = "iteration 1's SFT on B, its evaluation, then DPO on P"
     else:
         redo = "iteration 1's DPO on P" if stale else "nothing"

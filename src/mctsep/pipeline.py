@@ -38,6 +38,7 @@ from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.errors import TrainError
 from mctsep.core.frames import FrameStore
 from mctsep.core.layout import RunLayout
+from mctsep.core.memory import release_memory
 from mctsep.core.sampling import draw, stratified
 from mctsep.envs import registry
 from mctsep.envs.base import Env, Task
@@ -50,13 +51,15 @@ Say = Callable[[str], None]
 
 @dataclass(frozen=True)
 class PlannedStage:
-    """One stage of a run: its name (``timings.json``'s key), the work, and the files of earlier
-    stages it reads (checked when ``--only`` runs it out of order)."""
+    """One stage of a run: its name (``timings.json``'s key), the work, the files of earlier
+    stages it reads (checked when ``--only`` runs it out of order), and those of its outputs
+    later stages read (so that a refusal names the stage to add)."""
 
     name: str
     work: Callable[..., Any]
     args: tuple[Any, ...] = ()
     needs: tuple[Path, ...] = ()
+    writes: tuple[Path, ...] = ()
 
 
 def save_config(cfg: RunConfig, layout: RunLayout) -> None:
@@ -153,10 +156,13 @@ class Pipeline:
                 if step.name not in only:
                     continue
                 if missing := [p for p in step.needs if not p.exists()]:
+                    writer = next((s.name for s in planned if missing[0] in s.writes), None)
+                    add = f"add --only {writer!r}" if writer else "run the stage that writes it"
                     raise ConfigError(
-                        f"--only {step.name!r}: it reads {missing[0]}, which an earlier stage "
-                        "writes and is not there yet; run that stage first (resume without "
-                        "--only runs every stage in order)")
+                        f"--only {step.name!r}: it reads {missing[0]}, which "
+                        f"{repr(writer) if writer else 'an earlier stage'} writes and is not "
+                        f"there yet; {add} (stages run in the run's order), or resume without "
+                        "--only to run every stage in order")
             self.stage(step.name, step.work, *step.args)
 
     def plan(self) -> list[PlannedStage]:
@@ -167,11 +173,12 @@ class Pipeline:
                             (None, layout.eval_base, "base model"))
         # D_expert first, before the base evaluation: replaying walkthroughs takes seconds, and a
         # cap shorter than them is an error better met before anything expensive runs.
-        steps = [PlannedStage("D_expert", self.expert_rows_file)]
+        steps = [PlannedStage("D_expert", self.expert_rows_file, writes=(expert_rows,))]
         if loop.eval_base and not loop.eval_base_last:
             steps.append(base)
         steps += [
-            PlannedStage("expert SFT", self.expert_sft, needs=(expert_rows,)),
+            PlannedStage("expert SFT", self.expert_sft, needs=(expert_rows,),
+                         writes=(layout.adapter(0),)),
             PlannedStage("eval: after expert SFT", self.evaluate,
                          (layout.adapter(0), layout.eval(0), "after expert SFT"),
                          (layout.adapter(0),)),
@@ -179,16 +186,17 @@ class Pipeline:
         for i in range(1, loop.iterations + 1):
             found = layout.search(i) / "summary.json"  # written last, after B and P
             steps.append(PlannedStage(f"iteration {i}: search", self.search, (i,),
-                                      (layout.adapter(i - 1),)))
+                                      (layout.adapter(i - 1),), (found,)))
             steps.append(PlannedStage(f"iteration {i}: SFT on B", self.sft_on_b, (i,),
-                                      (found, layout.adapter(i - 1))))
+                                      (found, layout.adapter(i - 1)), (layout.adapter_sft(i),)))
             if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
                 steps.append(PlannedStage(
                     f"iteration {i}: eval after SFT on B", self.evaluate,
                     (layout.adapter_sft(i), layout.eval_sft(i), f"after SFT on B {i}"),
                     (layout.adapter_sft(i),)))
-            steps.append(PlannedStage(f"iteration {i}: DPO on P", self.dpo_on_p, (i,),
-                                      (found, layout.adapter_sft(i))))
+            steps.append(PlannedStage(
+                f"iteration {i}: DPO on P", self.dpo_on_p, (i,), (found, layout.adapter_sft(i)),
+                (layout.adapter(i), layout.iteration(i) / "dpo_train.jsonl")))
             steps.append(PlannedStage(
                 f"iteration {i}: eval after DPO", self.evaluate,
                 (layout.adapter(i), layout.eval(i), f"after iteration {i}"),
@@ -196,7 +204,8 @@ class Pipeline:
             if i == 1 and loop.eval_without_b:  # the paper's "w/o B" row, from the same P
                 steps.append(PlannedStage(
                     "ablation w/o B: DPO on P", self.dpo_without_b,
-                    needs=(layout.iteration(1) / "dpo_train.jsonl", layout.adapter(0))))
+                    needs=(layout.iteration(1) / "dpo_train.jsonl", layout.adapter(0)),
+                    writes=(layout.adapter_without_b,)))
                 steps.append(PlannedStage(
                     "ablation w/o B: eval", self.evaluate,
                     (layout.adapter_without_b, layout.eval_without_b, "ablation w/o B"),
@@ -583,13 +592,16 @@ def _adapter_stage(
 ) -> None:
     """Train into ``.<final>.pending`` (unless a finished one is there), round its weights to
     ``dtype`` (``train.adapter_dtype``), write the files that depend on it with ``finish``, then
-    rename it to ``final``: the stage's marker, written last."""
+    rename it to ``final``: the stage's marker, written last. The heap pages training used go
+    back to the system afterwards (core/memory.py), so evaluation workers beside this process
+    find them free."""
     pending = final.with_name(f".{final.name}.pending")
     if not pending.exists():
         train(pending)  # the trainers rename a complete adapter folder into place
         failpoints.reached("adapter.saved")
     round_adapter(pending, dtype)  # idempotent: a resumed stage rounds at most once
     finish(pending)
+    release_memory()
     failpoints.reached("adapter.logs")
     pending.rename(final)
     failpoints.reached(f"stage.{name}.done")

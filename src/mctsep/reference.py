@@ -25,7 +25,14 @@ from typing import TYPE_CHECKING, Any
 
 from rich.table import Table
 
-from mctsep.archive import ADAPTER_FILE, MANIFEST, ArchiveError, is_archive, unpack_folder
+from mctsep.archive import (
+    ADAPTER_FILE,
+    MANIFEST,
+    ArchiveError,
+    is_archive,
+    stored_path,
+    unpack_folder,
+)
 from mctsep.config import DEFAULT_MODEL, RunConfig
 from mctsep.core.errors import UserError
 from mctsep.core.files import read_json
@@ -225,7 +232,7 @@ def open_reference(archive: Path, cfg: RunConfig, name: str, say: Say | None = N
         raise ReferenceSkipped(f"reference run {name} left out: trained on the "
                                f"{ref.policy.backend} backend, the demo runs {cfg.policy.backend}")
     for i in iterations:
-        stored = archive / files[f"iter_{i}/adapter/{CONFIG_FILE}"]["stored"]
+        stored = stored_path(archive, files[f"iter_{i}/adapter/{CONFIG_FILE}"])
         try:
             base = read_json(stored, dict).get("base_model_name_or_path")
         except (UserError, OSError) as exc:  # damaged, or missing from an incomplete checkout

@@ -8,7 +8,12 @@ import math
 import pytest
 
 from mctsep.config import SearchConfig, search_preset
-from mctsep.search.extract import preference_pairs, success_trajectories
+from mctsep.search.extract import (
+    b_trajectories,
+    greedy_path,
+    preference_pairs,
+    success_trajectories,
+)
 from mctsep.search.mcts import MCTS, backup, best_move, puct_score, select_child
 from mctsep.search.tree import ROOT, Node, Rollout, Tree
 from tests.search.fakes import TASK, FakeEnv, FakePolicy
@@ -108,6 +113,25 @@ def test_b_holds_every_distinct_winning_path_once() -> None:
         env = FakeEnv()
         env.reset(TASK)
         assert [env.step(a).won for a in path][-1]
+
+
+def test_beyond_greedy_b_leaves_out_only_the_path_greedy_play_already_wins() -> None:
+    good, _, _ = run(GOOD, simulations=1, max_moves=1)  # greedy play wins from the start
+    assert greedy_path(good) == ("go a", "take key", "open door")
+    assert b_trajectories(good, "all") == success_trajectories(good)
+    assert b_trajectories(good, "beyond_greedy") == []
+    misled, _, _ = run(MISLEADING, exclude_actions=())  # greedy play walks into the pit
+    assert greedy_path(misled) == ("go b",)
+    found = success_trajectories(misled)
+    assert found and b_trajectories(misled, "beyond_greedy") == found
+    with pytest.raises(ValueError, match="all, beyond_greedy"):
+        b_trajectories(good, "novel")
+
+
+def test_greedy_play_is_unknown_where_the_top_prior_child_was_never_visited() -> None:
+    tree = small_tree([0.2, 0.7, 0.1])
+    assert greedy_path(tree) is None
+    assert greedy_path(Tree.new(TASK, "start", [])) is None
 
 
 def test_p_prefers_the_path_to_the_key_at_the_root() -> None:

@@ -14,13 +14,17 @@ actions from the task's start to the decision point, so a pair is audited by rep
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from mctsep.envs.base import Env, EnvError, Oracle, Snapshot, Task
 
-VERDICTS = ("agree", "disagree", "tie")
+# undecided: the planner found no answer within the time limit for one of the two actions; such
+# pairs are counted apart, never as agreement or ties
+VERDICTS = ("agree", "disagree", "tie", "undecided")
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,9 +39,13 @@ class PairAudit:
     # the planner's plan length after each action (None: no plan, the goal became unreachable)
     plan_chosen: int | None
     plan_rejected: int | None
+    # the planner ran past the time limit on one of the two states (its plan_* is then None)
+    undecided: bool = False
 
     @property
     def verdict(self) -> str:
+        if self.undecided:
+            return "undecided"
         c, r = self.plan_chosen, self.plan_rejected
         if c is None and r is None:
             return "tie"
@@ -60,12 +68,17 @@ def audit_pairs(
     rows: Iterable[Mapping[str, Any]],
     on_row: Callable[[PairAudit], None] | None = None,
     done: Sequence[PairAudit] = (),
+    plan_seconds: float | None = None,
 ) -> list[PairAudit]:
     """One PairAudit per row. A decision point is replayed once and restored for each of its
     children (the pairs of one node share it; the planner takes ~10 ms on most states and
     minutes on a few deep ones, so a long audit is resumed: ``done`` holds the verdicts of the
-    first rows from an earlier attempt, checked against them and not asked again)."""
-    replayer = _Replayer(env)
+    first rows from an earlier attempt, checked against them and not asked again).
+
+    ``plan_seconds``: the planner's time limit per state (None: none). A pair whose planner
+    runs past it on either action is ``undecided`` and counted apart (measured: one kitchen state
+    of the reference run kept fast-downward busy for more than 30 minutes)."""
+    replayer = _Replayer(env, plan_seconds)
     out: list[PairAudit] = []
     for number, row in enumerate(rows):
         if number < len(done):
@@ -78,12 +91,18 @@ def audit_pairs(
                            "environment lists: audit rows with the data they were searched on")
         prefix = tuple(row["actions"])
         chosen, rejected = _reply(row, "chosen"), _reply(row, "rejected")
+        plans, late = [], False
+        for action in (chosen, rejected):
+            try:
+                plans.append(replayer.plan_after(task, prefix, action))
+            except PlannerTimeout:
+                plans.append(None)
+                late = True
         audit = PairAudit(
             task=task.id, depth=len(prefix), chosen=chosen, rejected=rejected,
             q_chosen=float(row.get("q_chosen", 0.0)), q_rejected=float(row.get("q_rejected", 0.0)),
             n_rejected=int(row.get("n_rejected", 0)),
-            plan_chosen=replayer.plan_after(task, prefix, chosen),
-            plan_rejected=replayer.plan_after(task, prefix, rejected),
+            plan_chosen=plans[0], plan_rejected=plans[1], undecided=late,
         )
         out.append(audit)
         if on_row is not None:
@@ -91,14 +110,42 @@ def audit_pairs(
     return out
 
 
+class PlannerTimeout(Exception):
+    """The planner ran past the audit's time limit on one state."""
+
+
+def _plan_length(env: Oracle) -> int | None:
+    return env.steps_to_goal()
+
+
+def timed_plan_length(env: Oracle, seconds: float) -> int | None:
+    """``env.steps_to_goal()`` in a forked child, killed after ``seconds`` (PlannerTimeout).
+
+    Why a process: ALFWorld's planner is fast-downward called in-process from C, which no
+    signal or thread can interrupt; a forked child inherits the current state without pickling
+    it, and killing it leaves this process's game untouched."""
+    from pebble import concurrent
+    from pebble.common import ProcessExpired
+
+    run = concurrent.process(timeout=seconds, context=multiprocessing.get_context("fork"))
+    try:
+        return run(_plan_length)(env).result()
+    except FutureTimeout as exc:
+        raise PlannerTimeout(f"no plan within {seconds:g} s") from exc
+    except ProcessExpired as exc:
+        raise EnvError(f"the planner's process died ({exc}): the state crashes fast-downward; "
+                       "audit without this pair's rows") from exc
+
+
 class _Replayer:
     """Snapshots of the decision points of the current task, so each is replayed only once."""
 
-    def __init__(self, env: Env) -> None:
+    def __init__(self, env: Env, plan_seconds: float | None = None) -> None:
         if not isinstance(env, Oracle):
             raise EnvError(f"{type(env).__name__} has no oracle (steps_to_goal): the label audit "
                            "needs an environment with a planner, such as --env alfworld")
         self.env = env
+        self.plan_seconds = plan_seconds
         self.won = False
         self.task: Task | None = None
         self.points: dict[tuple[str, ...], Snapshot] = {}
@@ -117,7 +164,9 @@ class _Replayer:
                 self._step(task, a, i)
             self.points[prefix] = env.snapshot()
         self._step(task, action, len(prefix) + 1)
-        return env.steps_to_goal()  # type: ignore[union-attr]
+        if self.plan_seconds is None:
+            return env.steps_to_goal()  # type: ignore[union-attr]
+        return timed_plan_length(env, self.plan_seconds)  # type: ignore[arg-type]
 
     def _step(self, task: Task, action: str, i: int) -> None:
         if self.won:
@@ -144,7 +193,8 @@ def from_json(row: Mapping[str, Any]) -> PairAudit:
 
 
 def counts(audits: Sequence[PairAudit]) -> dict[str, Any]:
-    """Verdict counts and the agreement rate among pairs the oracle is not indifferent to."""
+    """Verdict counts and the agreement rate among pairs the oracle is not indifferent to
+    (undecided pairs, where the planner ran out of time, count in neither)."""
     n = {v: sum(a.verdict == v for a in audits) for v in VERDICTS}
     decided = n["agree"] + n["disagree"]
     return {"pairs": len(audits), **n, "agreement": n["agree"] / decided if decided else None}

@@ -25,11 +25,16 @@ def pack_cmd(
     dest: Path = typer.Argument(..., help="The archive folder (new, or packed before)."),
     adapter_dtype: str = typer.Option("float16", help="16-bit dtype for float32 adapters "
                                       "(float16 or bfloat16)."),
+    base: Path | None = typer.Option(None, "--base", help="The archive a branch was made from "
+                                     "(`mctsep branch`): files it holds unchanged are "
+                                     "referenced, not stored again. Commit the two together."),
 ) -> None:
     """Gzip every JSON file, store adapters in 16 bits; only what changed since the last pack."""
-    result = pack(run, dest, adapter_dtype)
+    result = pack(run, dest, adapter_dtype, base=base)
+    shared = f", {result.shared} in the base archive" if result.shared else ""
     console.print(f"{dest}: {result.written} files written, {result.unchanged} unchanged, "
-                  f"{result.removed} removed, {result.bytes / 2**20:.1f} MB", highlight=False)
+                  f"{result.removed} removed{shared}, {result.bytes / 2**20:.1f} MB",
+                  highlight=False)
 
 
 @app.command("unpack")

@@ -35,6 +35,10 @@ def audit(
     preference: Path | None = typer.Option(
         None, help="An iteration's preference.json, when PAIRS is its dpo_heldout.jsonl: also "
         "report how often the policy before / after DPO ranks the planner's better action first."),
+    plan_seconds: float = typer.Option(
+        60.0, "--plan-seconds", min=0.1, help="The planner's time limit per state: a pair it "
+        "cannot plan in time is counted undecided, apart from agreement and ties (most states "
+        "take ~10 ms, a few deep kitchens hours)."),
 ) -> None:
     """Replay each pair and ask the planner which action leaves the shorter plan."""
     from mctsep.analysis import label_audit
@@ -76,19 +80,21 @@ def audit(
             bar.advance(job)
 
         bar.advance(job, len(done))
-        audits = label_audit.audit_pairs(game, tasks, rows, on_row, done)
+        audits = label_audit.audit_pairs(game, tasks, rows, on_row, done, plan_seconds)
     table = Table(title=f"{pairs.name}: MCTS labels vs the planner")
-    for col in ("Q margin >", "pairs", "agree", "disagree", "tie", "agreement"):
+    for col in ("Q margin >", "pairs", *label_audit.VERDICTS, "agreement"):
         table.add_column(col, justify="right")
     rows_by_margin = label_audit.by_q_gap(audits)
     for r in rows_by_margin:
         rate = "-" if r["agreement"] is None else f"{r['agreement']:.2f}"
         table.add_row(f"{r['margin']:.2f}", *(str(r[k]) for k in
-                      ("pairs", "agree", "disagree", "tie")), rate)
+                      ("pairs", *label_audit.VERDICTS)), rate)
     print_table(console, table)
     console.print("agreement = agree / (agree + disagree): ties are pairs whose two actions leave "
-                  "plans of one length.", highlight=False)
-    result = {"pairs": str(pairs), "overall": label_audit.counts(audits),
+                  f"plans of one length; undecided ones the planner did not plan within "
+                  f"{plan_seconds:g} s.", highlight=False)
+    result = {"pairs": str(pairs), "plan_seconds": plan_seconds,
+              "overall": label_audit.counts(audits),
               "by_margin": rows_by_margin}
     if preference is not None:
         result["oracle_accuracy"] = _oracle(audits, preference)

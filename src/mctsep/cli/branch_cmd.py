@@ -18,14 +18,16 @@ def branch(
     out: Path = typer.Option(..., "--out", help="The new run folder."),
     sets: list[str] = typer.Option(
         [], "--set", metavar="KEY=VALUE", help="A setting of P's mining (search.pair_rule, "
-        "search.pair_margin, search.pair_min_visits) or of DPO (train.beta, train.rpo_alpha, "
-        "train.dpo_learning_rate, ...); repeatable."),
+        "search.pair_margin, search.pair_min_visits), of B's (search.b_rule), of SFT on B "
+        "(train.b_epochs) or of DPO (train.beta, train.rpo_alpha, train.dpo_learning_rate, "
+        "...); repeatable."),
 ) -> None:
-    """Branch a run: keep its stages up to iteration 1's DPO, change P's mining or DPO's
-    settings, and redo from there with `mctsep run --resume OUT`.
+    """Branch a run: keep its stages up to iteration 1's DPO (or SFT on B), change P's or B's
+    mining, SFT on B's or DPO's settings, and redo from there with `mctsep run --resume OUT`.
 
     A mining change derives iteration 1's B and P again from the source's trees (the search
     does not depend on it); phase 1, the trees, SFT on B and its evaluation, and the base
-    model's evaluation are kept byte for byte. Settings phase 1 or the search reads are refused:
-    `mctsep run --imitation-from SOURCE` is for those."""
+    model's evaluation are kept byte for byte, but for a change of B (search.b_rule,
+    train.b_epochs), which redoes SFT on B and its evaluation. Settings phase 1 or the search
+    reads are refused: `mctsep run --imitation-from SOURCE` is for those."""
     make_branch(source, out, sets, say=lambda m: console.print(m, highlight=False))

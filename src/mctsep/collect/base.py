@@ -19,8 +19,8 @@ class TaskYield:
     task: str
     task_type: str
     won: bool  # the episode the search played ended in a win
-    success_found: bool  # some success anywhere in the tree (B not empty)
-    trajectories: int
+    success_found: bool  # some success anywhere in the tree (B not empty under b_rule "all")
+    trajectories: int  # this tree's share of B, under search.b_rule
     pairs: int
     env_steps: int
     policy_calls: int

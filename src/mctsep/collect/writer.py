@@ -30,7 +30,13 @@ from mctsep.core.files import read_json
 from mctsep.core.frames import FrameStore
 from mctsep.core.types import Task
 from mctsep.envs.registry import slug_of
-from mctsep.search.extract import Preference, preference_pairs, success_trajectories
+from mctsep.search.extract import (
+    Preference,
+    Trajectory,
+    b_trajectories,
+    preference_pairs,
+    success_trajectories,
+)
 from mctsep.search.tree import Tree
 from mctsep.train.datasets import dpo_rows, sft_rows, write_jsonl
 
@@ -103,6 +109,11 @@ def read_failures(out: Path) -> list[TaskFailure]:
                                                      "every task without a tree)")]
 
 
+def b_of(tree: Tree, search: SearchConfig,
+         found: list[Trajectory] | None = None) -> list[Trajectory]:
+    return b_trajectories(tree, search.b_rule, found)
+
+
 def pairs_of(tree: Tree, search: SearchConfig) -> list[Preference]:
     return preference_pairs(tree, search.pair_margin, search.pair_min_visits,
                             search.pair_rule)
@@ -110,13 +121,13 @@ def pairs_of(tree: Tree, search: SearchConfig) -> list[Preference]:
 
 def summarise(tree: Tree, search: SearchConfig, resumed: bool, attempts: int = 1) -> TaskYield:
     s = tree.stats
-    found = len(success_trajectories(tree))
+    found = success_trajectories(tree)
     return TaskYield(
         task=tree.task.id,
         task_type=tree.task.task_type,
         won=bool(s.get("won", 0.0)),
-        success_found=found > 0,
-        trajectories=found,
+        success_found=bool(found),
+        trajectories=len(b_of(tree, search, found)),  # |B| under search.b_rule
         pairs=len(pairs_of(tree, search)),
         env_steps=int(s.get("env_steps", 0)),
         policy_calls=int(s.get("policy_calls", 0)),
@@ -130,7 +141,7 @@ def summarise(tree: Tree, search: SearchConfig, resumed: bool, attempts: int = 1
 def write_datasets(
     trees: list[Tree], search: SearchConfig, policy_cfg: PolicyConfig, out: Path
 ) -> tuple[int, int]:
-    trajectories = [t for tree in trees for t in success_trajectories(tree)]
+    trajectories = [t for tree in trees for t in b_of(tree, search)]
     pairs = [p for tree in trees for p in pairs_of(tree, search)]
     write_jsonl(
         out / "trajectories.jsonl",

@@ -56,6 +56,7 @@ INTRODUCED: dict[str, Any] = {
     # before it the search sampled its split whatever phase 1 had imitated
     "loop.search_unimitated_tasks": False,
     "train.b_epochs": None,
+    "search.b_rule": "all",
 }
 
 

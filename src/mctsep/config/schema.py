@@ -189,6 +189,12 @@ class SearchConfig(Section):
         "(results/2026-12-17-pair-rule/): paper 0.69 of decided pairs on 242 pairs, comparable "
         "0.64 on 111, won 0.94 on 22 (ties 0.27); 'paper' stays the default for its pair count; "
         "search/extract.py has all three."))
+    b_rule: Literal["all", "beyond_greedy"] = Field("all", description=(
+        "Which winning paths B keeps: 'all' (the paper: every distinct one); 'beyond_greedy' "
+        "(ours) drops the path the policy's own greedy play from the task's start already wins "
+        "(the root's top-prior child and its first, greedy simulation), so SFT on B trains only "
+        "on what the search found beyond the policy. On the reference run 70 of 109 won "
+        "searches were won by that greedy play (results/2026-12-24-alfworld-reference/)."))
     pair_margin: float = Field(0.0, ge=0, description=(
         "P keeps (a_w, a_l) with Q(a_w) > Q(a_l) + margin (paper: 0); under 'comparable' the "
         "margin applies to the mean outcome."))

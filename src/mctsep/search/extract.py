@@ -1,7 +1,10 @@
 """Mining a finished tree for the paper's two data sets.
 
 B (success trajectories): every distinct action path from the episode's first state that ends
-in a won state, whether the win sits in the tree or at the end of a greedy simulation.
+in a won state, whether the win sits in the tree or at the end of a greedy simulation
+(``search.b_rule`` "all", the paper). "beyond_greedy" (ours) leaves out the one path the
+policy's own greedy play wins from the start (``greedy_path``): on the reference run 70 of 109
+won searches were won by it, so most of B was play the policy already did.
 P (preference pairs): at every node with two or more visited children, ordered pairs
 (a_w, a_l) of children. Three rules (``search.pair_rule``; docs/algorithm.md has the planner
 audit of each on the same trees):
@@ -30,7 +33,7 @@ from dataclasses import dataclass
 
 from mctsep.core.state import State
 from mctsep.envs.base import Task
-from mctsep.search.tree import Estimate, Node, Tree
+from mctsep.search.tree import ROOT, Estimate, Node, Tree
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +100,38 @@ def success_trajectories(tree: Tree) -> list[Trajectory]:
             offered = offered + [tuple(c) for c in rollout.candidates]
             keep(state, offered, "rollout")
     return out
+
+
+B_RULES = ("all", "beyond_greedy")
+
+
+def greedy_path(tree: Tree) -> tuple[str, ...] | None:
+    """What the policy plays alone from the task's start, as the tree recorded it: the root's
+    top-prior child, then its first simulation (greedy, so the policy's own choices up to the
+    horizon). None where that child was never visited (``expansion: sample`` may not expand
+    it, the search may stop first): the tree does not know what greedy play does there."""
+    root = tree.nodes[ROOT]
+    if not root.children:
+        return None
+    top = tree.nodes[max(root.children, key=lambda i: tree.nodes[i].prior)]
+    if not top.visited or top.action is None:
+        return None
+    first = tuple(top.rollouts[0].actions) if top.rollouts else ()
+    return (top.action, *first)
+
+
+def b_trajectories(tree: Tree, rule: str = "all",
+                   found: list[Trajectory] | None = None) -> list[Trajectory]:
+    """B of one tree under ``search.b_rule``: every winning path ("all"), or those the policy's
+    greedy play from the start does not already win ("beyond_greedy"). ``found``: the tree's
+    ``success_trajectories`` where the caller has them already."""
+    if rule not in B_RULES:
+        raise ValueError(f"b_rule {rule!r}: choose one of {', '.join(B_RULES)}")
+    found = success_trajectories(tree) if found is None else found
+    if rule == "all":
+        return found
+    greedy = greedy_path(tree)
+    return [t for t in found if t.actions != greedy]
 
 
 PAIR_RULES = ("comparable", "paper", "won")
