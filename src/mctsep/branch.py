@@ -17,6 +17,8 @@ What may change, and what it redoes:
 - DPO's own settings (``DPO_ONLY``): iteration 1's DPO on P and everything after it.
 - SFT on B's own settings (``SFT_ON_B_ONLY``): iteration 1's SFT on B, its evaluation, and DPO
   onwards (DPO starts from the SFT-on-B adapter); the w/o B ablation, which never reads B, is kept.
+- What iteration 1 hands to iteration 2 (``LATER``, ``loop.carry``): iteration 2 onwards;
+  all of iteration 1 is kept.
 - Where and how fast the run runs (``NOT_READ``): nothing.
 
 Everything after iteration 1's DPO depends on it (the w/o B ablation trains on its rows, iteration
@@ -49,6 +51,8 @@ BRANCHED = "branched.json"
 MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
 B_MINING = ("search.b_rule",)
 SFT_ON_B_ONLY = ("train.b_epochs", *B_MINING)
+# read first by iteration 2 (which adapter it starts from)
+LATER = ("loop.carry",)
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")
@@ -75,19 +79,25 @@ def changed_settings(before: RunConfig, after: RunConfig) -> dict[str, tuple[Any
 def check_changes(changed: dict[str, tuple[Any, Any]]) -> None:
     """Refuse a change that a stage the branch keeps has read."""
     for key in changed:
-        if key not in (*MINING, *DPO_ONLY, *SFT_ON_B_ONLY) and not _free(key):
+        if key not in (*MINING, *DPO_ONLY, *SFT_ON_B_ONLY, *LATER) and not _free(key):
             raise BranchError(
                 f"--set {key}: phase 1 or the search reads it, and a branch keeps their files; "
                 "start a new run (`mctsep run --imitation-from SOURCE` takes phase 1 when it "
                 "does not read the setting). A branch changes P's mining "
                 f"({', '.join(MINING)}), DPO's settings ({', '.join(DPO_ONLY)}), B's mining and "
-                f"SFT on B's ({', '.join(SFT_ON_B_ONLY)})")
+                f"SFT on B's ({', '.join(SFT_ON_B_ONLY)}), and what iteration 1 hands on "
+                f"({', '.join(LATER)})")
 
 
 def _sft_on_b_only(changed: dict[str, tuple[Any, Any]]) -> bool:
-    """Every change that is not free is SFT on B's: the w/o B ablation (DPO on P from the
-    expert-SFT adapter) does not read it."""
-    return all(k in SFT_ON_B_ONLY or _free(k) for k in changed)
+    """Every change that is not free is SFT on B's or iteration 2's: the w/o B ablation (DPO
+    on P from the expert-SFT adapter) does not read it."""
+    return all(k in (*SFT_ON_B_ONLY, *LATER) or _free(k) for k in changed)
+
+
+def _later_only(changed: dict[str, tuple[Any, Any]]) -> bool:
+    """Every change that is not free is read first by iteration 2: iteration 1 is kept."""
+    return all(k in LATER or _free(k) for k in changed)
 
 
 def _remines(changed: dict[str, tuple[Any, Any]]) -> bool:
@@ -108,6 +118,9 @@ def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]
         return []
     it = layout.iteration(1)
     stale = []
+    if _later_only(changed):
+        stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
+        return [p for p in [*stale, *(layout.root / n for n in REPORT)] if p.exists()]
     if _touches_sft_on_b(changed):
         stale += [layout.adapter_sft(1), it / "sft_log.json", layout.eval_sft(1)]
     stale += [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
@@ -124,7 +137,7 @@ def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]
 def stale_timing(stage: str, changed: dict[str, tuple[Any, Any]]) -> bool:
     """A ``timings.json`` stage whose files ``redone`` removes."""
     if stage.startswith(("iteration 1: DPO", "iteration 1: eval after DPO")):
-        return True
+        return not _later_only(changed)
     if stage.startswith("ablation w/o B"):
         return not _sft_on_b_only(changed)
     if stage.startswith(("iteration 1: SFT on B", "iteration 1: eval after SFT on B")):
@@ -192,6 +205,8 @@ def branch(source: Path, out: Path, sets: list[str],
             "SFT on B, its evaluation, " if _touches_sft_on_b(changed) else "") + "then DPO on P"
     elif _touches_sft_on_b(changed):
         redo = "iteration 1's SFT on B, its evaluation, then DPO on P"
+    elif _later_only(changed) and not all(_free(k) for k in changed):
+        redo = "iteration 2"
     else:
         redo = "iteration 1's DPO on P" if stale else "nothing"
     say(f"branched {source} -> {out} ({what}); `mctsep run --resume {out}` redoes {redo} and "

@@ -186,9 +186,9 @@ class Pipeline:
         for i in range(1, loop.iterations + 1):
             found = layout.search(i) / "summary.json"  # written last, after B and P
             steps.append(PlannedStage(f"iteration {i}: search", self.search, (i,),
-                                      (layout.adapter(i - 1),), (found,)))
+                                      (self.handed(i - 1),), (found,)))
             steps.append(PlannedStage(f"iteration {i}: SFT on B", self.sft_on_b, (i,),
-                                      (found, layout.adapter(i - 1)), (layout.adapter_sft(i),)))
+                                      (found, self.handed(i - 1)), (layout.adapter_sft(i),)))
             if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
                 steps.append(PlannedStage(
                     f"iteration {i}: eval after SFT on B", self.evaluate,
@@ -213,6 +213,13 @@ class Pipeline:
         if loop.eval_base and loop.eval_base_last:
             steps.append(base)
         return steps
+
+    def handed(self, i: int) -> Path:
+        """The adapter iteration ``i`` hands to iteration ``i + 1`` (``loop.carry``): expert
+        SFT's for i = 0, else the iteration's final one (after DPO) or its SFT on B's."""
+        if i == 0 or self.cfg.loop.carry == "after_dpo":
+            return self.layout.adapter(i)
+        return self.layout.adapter_sft(i)
 
     def stage_names(self) -> list[str]:
         return [step.name for step in self.plan()]
@@ -302,7 +309,7 @@ class Pipeline:
             return
         tasks = self.search_tasks(i)
         self.say(f"iteration {i}: MCTS on {len(tasks)} {self.cfg.loop.search_split} tasks")
-        adapter = self.layout.adapter(i - 1)
+        adapter = self.handed(i - 1)
         cfg = self.cfg
         searcher = make_searcher(
             cfg.env, cfg.policy.model_copy(update={"adapter": str(adapter)}), cfg.search,
@@ -330,15 +337,16 @@ class Pipeline:
             return
         rows = read_jsonl(self.layout.search(i) / "sft.jsonl")
         log = self.layout.iteration(i) / "sft_log.json"
+        start = self.handed(i - 1)
 
         def train(pending: Path) -> None:
             if not rows:
                 self.say(f"iteration {i}: B is empty; the policy passes to DPO unchanged")
-                _copy_adapter(self.layout.adapter(i - 1), pending)
+                _copy_adapter(start, pending)
                 return
             self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
             train_sft(self.base_model, rows, pending, self.cfg.train.for_b(),
-                      adapter=self.layout.adapter(i - 1), callbacks=self._bar(f"iter {i}: SFT"))
+                      adapter=start, callbacks=self._bar(f"iter {i}: SFT"))
 
         def logs(pending: Path) -> None:
             if rows:

@@ -19,8 +19,8 @@ def branch(
     sets: list[str] = typer.Option(
         [], "--set", metavar="KEY=VALUE", help="A setting of P's mining (search.pair_rule, "
         "search.pair_margin, search.pair_min_visits), of B's (search.b_rule), of SFT on B "
-        "(train.b_epochs) or of DPO (train.beta, train.rpo_alpha, train.dpo_learning_rate, "
-        "...); repeatable."),
+        "(train.b_epochs), of DPO (train.beta, train.rpo_alpha, train.dpo_learning_rate, "
+        "...) or what iteration 1 hands on (loop.carry); repeatable."),
 ) -> None:
     """Branch a run: keep its stages up to iteration 1's DPO (or SFT on B), change P's or B's
     mining, SFT on B's or DPO's settings, and redo from there with `mctsep run --resume OUT`.
@@ -29,5 +29,6 @@ def branch(
     does not depend on it); phase 1, the trees, SFT on B and its evaluation, and the base
     model's evaluation are kept byte for byte, but for a change of B (search.b_rule,
     train.b_epochs), which redoes SFT on B and its evaluation. Settings phase 1 or the search
-    reads are refused: `mctsep run --imitation-from SOURCE` is for those."""
+    reads are refused: `mctsep run --imitation-from SOURCE` is for those. loop.carry alone
+    keeps all of iteration 1 and redoes iteration 2 onwards."""
     make_branch(source, out, sets, say=lambda m: console.print(m, highlight=False))

@@ -57,6 +57,7 @@ INTRODUCED: dict[str, Any] = {
     "loop.search_unimitated_tasks": False,
     "train.b_epochs": None,
     "search.b_rule": "all",
+    "loop.carry": "after_dpo",
 }
 
 

@@ -356,6 +356,12 @@ class LoopConfig(Section):
         "~70 ms a token on a 2-core CPU, most of an evaluation's time."))
     heldout_fraction: float = Field(0.2, ge=0, lt=1, description=(
         "Share of P's tasks kept out of DPO, to measure held-out preference accuracy."))
+    carry: Literal["after_dpo", "after_sft_on_b"] = Field("after_dpo", description=(
+        "The adapter each iteration hands to the next (its search and its SFT on B start from "
+        "it): 'after_dpo', the iteration's final policy (the paper); 'after_sft_on_b' (ours), "
+        "the paper's 'w/o DPO' line carried through the iterations, DPO still trained and "
+        "evaluated beside it each iteration. Why: on the reference ALFWorld run DPO on P "
+        "lowered success in each of four variants (results/2026-12-24-alfworld-reference)."))
     seed: int = 0
 
 
