@@ -128,11 +128,17 @@ def test_a_dpo_change_from_an_archive_keeps_the_search_and_goes_through_the_cli(
         ["parallel.workers", "train.rpo_alpha"], ["train.beta"]]
 
 
-def assert_sft_on_b_redone(src: RunLayout, layout: RunLayout) -> None:
-    """Expert SFT came over byte for byte; SFT on B, its evaluation and DPO's are gone."""
+def branched_sft_on_b(finished: tuple[Path, object], out: Path, setting: str,
+                      change: list[object], said: list[str]) -> tuple[RunLayout, RunLayout]:
+    """A branch changing one of SFT on B's settings, checked as recorded: expert SFT came over
+    byte for byte; SFT on B, its evaluation and DPO's are gone."""
+    src, layout = branched(finished, out, setting, said)
+    key = setting.split("=", 1)[0]
+    assert json.loads((out / BRANCHED).read_text())[0]["changed"] == {key: change}
     assert (layout.adapter(0) / WEIGHTS).read_bytes() == (src.adapter(0) / WEIGHTS).read_bytes()
     assert not layout.adapter_sft(1).exists() and not layout.eval_sft(1).exists()
     assert not layout.adapter(1).exists() and not layout.eval(1).exists()
+    return src, layout
 
 
 def test_an_sft_on_b_change_redoes_sft_on_b_its_eval_and_dpo_and_keeps_the_search(
@@ -140,11 +146,8 @@ def test_an_sft_on_b_change_redoes_sft_on_b_its_eval_and_dpo_and_keeps_the_searc
 ) -> None:
     _, guide = finished
     out, said = tmp_path / "b_epochs", []
-    src, layout = branched(finished, out, "train.b_epochs=3", said)
-    assert json.loads((out / BRANCHED).read_text())[0]["changed"] == {
-        "train.b_epochs": [None, 3.0]}
+    src, layout = branched_sft_on_b(finished, out, "train.b_epochs=3", [None, 3.0], said)
     assert (layout.search(1) / "summary.json").is_file()  # the search and its rows are kept
-    assert_sft_on_b_redone(src, layout)
     timings = json.loads(layout.timings.read_text())
     assert "iteration 1: search" in timings and "iteration 1: SFT on B" not in timings
     assert "iteration 1: eval after SFT on B" not in timings
@@ -167,11 +170,9 @@ def test_a_b_mining_change_derives_b_again_and_redoes_sft_on_b(
 ) -> None:
     _, guide = finished
     out, said = tmp_path / "beyond_greedy", []
-    src, layout = branched(finished, out, "search.b_rule=beyond_greedy", said)
-    assert json.loads((out / BRANCHED).read_text())[0]["changed"] == {
-        "search.b_rule": ["all", "beyond_greedy"]}
+    src, layout = branched_sft_on_b(finished, out, "search.b_rule=beyond_greedy",
+                                    ["all", "beyond_greedy"], said)
     assert not (layout.search(1) / "summary.json").exists()
-    assert_sft_on_b_redone(src, layout)
     assert "B and P from its trees, SFT on B, its evaluation" in said[0]
 
     Pipeline(load_config(out), out, say=lambda _m: None, policy_factory=lambda _a: guide).run()
