@@ -74,6 +74,7 @@ search:
   use_critic: true
   gamma: 0.95
   pair_rule: paper
+  b_rule: all
   pair_margin: 0.0
   pair_min_visits: 1
   max_moves: 30
@@ -93,6 +94,7 @@ train:
   warmup_ratio: 0.05
   epochs: 1.0
   dpo_epochs: null
+  b_epochs: null
   max_steps: null
   batch_size: 1
   grad_accum: 4
@@ -131,6 +133,7 @@ loop:
   eval_without_b: false
   eval_text_proposals: null
   heldout_fraction: 0.2
+  carry: after_dpo
   seed: 0
 parallel:
   workers: 1
