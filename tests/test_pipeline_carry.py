@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from mctsep.branch import redone, stale_timing
+from mctsep.config import RunConfig
 from mctsep.core.layout import RunLayout
 from mctsep.pipeline import Pipeline
 from tests.search.fakes import PlanGuide
@@ -17,7 +18,7 @@ from tests.test_loop import run_config
 CARRY = {"loop.carry": ("after_dpo", "after_sft_on_b")}
 
 
-def two_iterations(base_model: Path, carry: str):
+def two_iterations(base_model: Path, carry: str) -> RunConfig:
     cfg = run_config(base_model)
     return cfg.model_copy(update={"loop": cfg.loop.model_copy(
         update={"iterations": 2, "carry": carry})})

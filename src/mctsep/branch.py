@@ -118,13 +118,11 @@ def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]
         return []
     it = layout.iteration(1)
     stale = []
-    if _later_only(changed):
-        stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
-        return [p for p in [*stale, *(layout.root / n for n in REPORT)] if p.exists()]
     if _touches_sft_on_b(changed):
         stale += [layout.adapter_sft(1), it / "sft_log.json", layout.eval_sft(1)]
-    stale += [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
-              it / "dpo_log.json", it / "preference.json", layout.eval(1)]
+    if not _later_only(changed):  # a change of what iteration 1 hands on keeps iteration 1
+        stale += [layout.adapter(1), it / "dpo_train.jsonl", it / "dpo_heldout.jsonl",
+                  it / "dpo_log.json", it / "preference.json", layout.eval(1)]
     if not _sft_on_b_only(changed):
         stale.append(layout.without_b.parent)
     stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
