@@ -166,6 +166,25 @@ def test_the_demo_finds_unpacks_evaluates_and_labels_the_reference(
         assert f">{escape(row['stage'])}</td>" in html
 
 
+def test_a_reference_carried_from_sft_on_b_is_named_so_in_its_evaluations(
+    base_model: Path, tmp_path: Path
+) -> None:
+    """A reference run with ``loop.carry: after_sft_on_b``: its last iteration started from the
+    one before's SFT on B, and the eval.json the demo writes for it (meta.stage) says so."""
+    carried = RunConfig(env=EnvConfig(name="generated"), loop=LoopConfig(carry="after_sft_on_b"))
+    fake_archive(tmp_path, f"{DATE}-generated-reference", carried, str(base_model))
+    cfg = tiny(base_model)
+    ref = plan_reference(cfg, say=lambda _m: None, roots=[tmp_path])
+    assert ref is not None and ref.carried_sft and ref.iterations == (0, 2)
+    demo = tmp_path / "demo"
+    folder = evaluate_reference(Pipeline(cfg, demo, say=lambda _m: None, policy_factory=Asked()),
+                                ref)
+    stages = [json.loads((RunLayout(folder).eval(i) / "eval.json").read_text())["meta"]["stage"]
+              for i in ref.iterations]
+    assert stages == [f"{ref.label}: after expert SFT",
+                      f"{ref.label}: after MCTS-EP iteration 2, from iteration 1's SFT on B"]
+
+
 def test_alfworld_adapters_play_generated_games_and_the_label_says_so(tmp_path: Path) -> None:
     smol = "/home/someone/.cache/mctsep/models/smollm2-135m-instruct"  # PEFT records the path
     alfworld = RunConfig(env=EnvConfig(name="alfworld"))

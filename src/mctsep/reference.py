@@ -66,6 +66,7 @@ class Reference:
     env: str  # the environment it was trained on
     played_on: str  # the demo's environment
     iterations: tuple[int, ...]  # adapters to evaluate: 0 (expert SFT) and the last iteration's
+    carried_sft: bool = False  # its loop.carry is after_sft_on_b (stage_name says so)
 
     @property
     def label(self) -> str:
@@ -84,19 +85,24 @@ def label_of(name: str, env: str, played_on: str) -> str:
     return f"reference run ({name}{trained})"
 
 
-def stage_name(iteration: int | None, before_dpo: bool = False, without_b: bool = False) -> str:
+def stage_name(iteration: int | None, before_dpo: bool = False, without_b: bool = False,
+               carried_sft: bool = False) -> str:
     """A stage as the run's summary names it: what the policy had been through. The one naming
     of the demo's table, the report's and a reference's evaluations (an adapter after expert SFT
-    or after MCTS-EP iteration i), so "this demo: X" and "reference run (...): X" match."""
+    or after MCTS-EP iteration i), so "this demo: X" and "reference run (...): X" match.
+    ``carried_sft``: the run's ``loop.carry`` is ``after_sft_on_b``, so an iteration after the
+    first started from the previous one's SFT on B, not its DPO, and the name says so."""
     if iteration is None:
         return "base model"
     if iteration == 0:
         return "after expert SFT"
     if without_b:
         return f"after DPO on P only, iteration {iteration} (w/o B)"
+    carried = f", from iteration {iteration - 1}'s SFT on B" if carried_sft and iteration > 1 \
+        else ""
     if before_dpo:
-        return f"after SFT on B, iteration {iteration} (w/o DPO)"
-    return f"after MCTS-EP iteration {iteration}"
+        return f"after SFT on B, iteration {iteration} (w/o DPO){carried}"
+    return f"after MCTS-EP iteration {iteration}{carried}"
 
 
 def row_label(source: str, stage: str) -> str:
@@ -248,7 +254,8 @@ def open_reference(archive: Path, cfg: RunConfig, name: str, say: Say | None = N
                 say(f"note: reference run {name} was trained with policy.{key}={theirs[key]!r}; "
                     f"the demo plays it with {mine[key]!r}, as its own stages")
     slug = archive.parent.name if archive.name == "run" else archive.name
-    return Reference(archive, name, slug, env, demo_env, iterations)
+    return Reference(archive, name, slug, env, demo_env, iterations,
+                     ref.loop.carry == "after_sft_on_b")
 
 
 def plan_reference(cfg: RunConfig, explicit: Path | None = None, say: Say = print,
@@ -286,7 +293,7 @@ def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     skipped on resume), as timed stages. Returns the reference's folder, a RunLayout."""
     layout = RunLayout(ref.folder(pipeline.layout.root))
     for i in ref.iterations:
-        what = row_label(ref.label, stage_name(i))  # eval.json's meta.stage
+        what = row_label(ref.label, stage_name(i, carried_sft=ref.carried_sft))  # meta.stage
         adapter = unpack_folder(ref.archive, f"iter_{i}/adapter", layout.adapter(i))
         pipeline.stage(f"eval: {what}", pipeline.evaluate, adapter, layout.eval(i), what)
     return layout.root

@@ -15,6 +15,7 @@ from typing import Any
 
 from mctsep.collect import summarise as task_yield
 from mctsep.config import search_preset
+from mctsep.core.atomic import write_json
 from mctsep.core.layout import RunLayout
 from mctsep.envs.alfworld import PAPER_TASK_TYPES
 from mctsep.envs.registry import slug_of
@@ -128,38 +129,38 @@ def full_run(root: Path, eval_sft: bool = False, without_b: bool = False) -> Pat
     layout = RunLayout(root)
     root.mkdir(parents=True, exist_ok=True)
     layout.config.write_text("env: alfworld\nsearch:\n  preset: tiny\ntrain:\n  iterations: 3\n")
-    _json(layout.eval_base / "eval.json", eval_report("base"))
+    write_json(layout.eval_base / "eval.json", eval_report("base"))
     it0 = layout.iteration(0)
     (it0 / "expert_sft.jsonl").parent.mkdir(parents=True)
     (it0 / "expert_sft.jsonl").write_text('{"messages": []}\n' * 42)
-    _json(it0 / "sft_log.json", sft_log())
-    _json(layout.eval(0) / "eval.json", eval_report("iter_0"))
+    write_json(it0 / "sft_log.json", sft_log())
+    write_json(layout.eval(0) / "eval.json", eval_report("iter_0"))
     it1 = layout.iteration(1)
     write_search(layout.search(1), GOOD)
-    _json(it1 / "sft_log.json", sft_log(30, 1.2))
-    _json(it1 / "dpo_log.json", dpo_log())
-    _json(it1 / "preference.json", {"before": {"accuracy": 0.55, "margin": 0.01},
+    write_json(it1 / "sft_log.json", sft_log(30, 1.2))
+    write_json(it1 / "dpo_log.json", dpo_log())
+    write_json(it1 / "preference.json", {"before": {"accuracy": 0.55, "margin": 0.01},
                                     "after": {"accuracy": 0.875, "margin": 0.42}, "rows": 16})
-    _json(layout.eval(1) / "eval.json", eval_report("iter_1"))
+    write_json(layout.eval(1) / "eval.json", eval_report("iter_1"))
     if eval_sft:
-        _json(layout.eval_sft(1) / "eval.json", eval_report("iter_1_sft"))
+        write_json(layout.eval_sft(1) / "eval.json", eval_report("iter_1_sft"))
     if without_b:
         write_without_b(layout)
     it2 = layout.iteration(2)
     write_search(layout.search(2), MISLEADING, extra_tasks=3)
-    _json(it2 / "sft_log.json", sft_log(20, 0.8))
-    _json(it2 / "dpo_log.json", dpo_log(10, accuracies=False))  # a log without accuracies
+    write_json(it2 / "sft_log.json", sft_log(20, 0.8))
+    write_json(it2 / "dpo_log.json", dpo_log(10, accuracies=False))  # a log without accuracies
     return root
 
 
 def write_without_b(layout: RunLayout) -> None:
     """The files of the "w/o B" ablation, as ``Pipeline.dpo_without_b`` and its eval write them."""
-    _json(layout.without_b / "dpo_log.json", dpo_log(12))
-    _json(layout.without_b / "preference.json", {"before": {"accuracy": 0.5, "margin": 0.0},
+    write_json(layout.without_b / "dpo_log.json", dpo_log(12))
+    write_json(layout.without_b / "preference.json", {"before": {"accuracy": 0.5, "margin": 0.0},
                                                  "after": {"accuracy": 0.75, "margin": 0.2},
                                                  "rows": 16, "train_rows": 40,
                                                  "margin_reference": "start"})
-    _json(layout.eval_without_b / "eval.json", eval_report("without_b"))
+    write_json(layout.eval_without_b / "eval.json", eval_report("without_b"))
 
 
 def shop_run(root: Path, metric: str | None = "reward") -> Path:
@@ -168,17 +169,17 @@ def shop_run(root: Path, metric: str | None = "reward") -> Path:
     layout = RunLayout(root)
     root.mkdir(parents=True, exist_ok=True)
     layout.config.write_text("env:\n  name: webshop\nloop:\n  eval_sft_on_b: true\n")
-    _json(layout.eval_base / "eval.json", shop_report("base", metric))
-    _json(layout.eval(0) / "eval.json", shop_report("iter_0", metric))
+    write_json(layout.eval_base / "eval.json", shop_report("base", metric))
+    write_json(layout.eval(0) / "eval.json", shop_report("iter_0", metric))
     for stage, folder in (("base", layout.eval_base), ("iter_0", layout.eval(0)),
                           ("iter_1_sft", layout.eval_sft(1)), ("iter_1", layout.eval(1))):
         for e in shop_episodes(stage):  # the episode files too: the table compares them paired
-            _json(folder / "episodes" / f"{e.task}.json", e.to_json())
+            write_json(folder / "episodes" / f"{e.task}.json", e.to_json())
     write_search(layout.search(1), GOOD)
-    _json(layout.iteration(1) / "preference.json", {"before": {"accuracy": 0.5},
+    write_json(layout.iteration(1) / "preference.json", {"before": {"accuracy": 0.5},
                                                     "after": {"accuracy": 0.75}, "rows": 8})
-    _json(layout.eval_sft(1) / "eval.json", shop_report("iter_1_sft", metric))
-    _json(layout.eval(1) / "eval.json", shop_report("iter_1", metric))
+    write_json(layout.eval_sft(1) / "eval.json", shop_report("iter_1_sft", metric))
+    write_json(layout.eval(1) / "eval.json", shop_report("iter_1", metric))
     return root
 
 
@@ -209,10 +210,5 @@ def reference_evals(demo: Path, slug: str = REFERENCE, label: str | None = None,
         report["meta"] = meta
         layout.adapter(i).mkdir(parents=True)
         (layout.adapter(i) / "adapter_config.json").write_text("{}")
-        _json(layout.eval(i) / "eval.json", report)
+        write_json(layout.eval(i) / "eval.json", report)
     return layout.root
-
-
-def _json(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1))

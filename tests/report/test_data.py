@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from mctsep.core.atomic import write_json
 from mctsep.evaluate.tables import metric_of
 from mctsep.reference import FOLDER
 from mctsep.report.data import load_run
@@ -159,3 +160,26 @@ def test_a_damaged_reference_eval_is_a_problem_line_of_the_demos(tmp_path: Path)
     (ref,) = run.references
     assert ref.label == f"reference run (results/{REFERENCE})"  # from iter_0's file
     assert [s.name for s in ref.run.evaluated()] == ["iter_0"]
+
+
+def test_under_carry_after_sft_on_b_iteration_2s_stages_say_where_they_started(
+    tmp_path: Path,
+) -> None:
+    """With ``loop.carry: after_sft_on_b`` iteration 2 starts from iteration 1's SFT on B, not
+    its DPO: its rows say so, iteration 1's (and every row of a default run) do not."""
+    root = full_run(tmp_path / "run", eval_sft=True)
+    # iteration 2 evaluated before and after its DPO
+    write_json(root / "iter_2/eval_sft/eval.json", eval_report("iter_1_sft"))
+    write_json(root / "iter_2/eval/eval.json", eval_report("iter_1"))
+    default = {s.name: (s.label, s.summary) for s in load_run(root).stages}
+    config = root / "config.yaml"
+    config.write_text(config.read_text() + "loop:\n  carry: after_sft_on_b\n")
+    carried = {s.name: (s.label, s.summary) for s in load_run(root).stages}
+    assert carried["iter_2"] == ("iter_2 (from iter_1 after SFT on B)",
+                                 "after MCTS-EP iteration 2, from iteration 1's SFT on B")
+    assert carried["iter_2_sft"] == (
+        "iter_2 after SFT on B (w/o DPO) (from iter_1 after SFT on B)",
+        "after SFT on B, iteration 2 (w/o DPO), from iteration 1's SFT on B")
+    assert default["iter_2"] == ("iter_2", "after MCTS-EP iteration 2")
+    assert {k: v for k, v in carried.items() if not k.startswith("iter_2")} == \
+        {k: v for k, v in default.items() if not k.startswith("iter_2")}

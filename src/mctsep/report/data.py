@@ -40,6 +40,7 @@ class Stage:
     iteration: int | None = None
     before_dpo: bool = False
     without_b: bool = False
+    carried_sft: bool = False  # loop.carry after_sft_on_b: from the previous SFT on B's adapter
 
     @property
     def metric(self) -> str:
@@ -50,7 +51,8 @@ class Stage:
     def summary(self) -> str:
         """The stage as the run's summary table names it ("after expert SFT", ...): the demo's
         printed table and the report name it alike (``reference.stage_name``)."""
-        return reference.stage_name(self.iteration, self.before_dpo, self.without_b)
+        return reference.stage_name(self.iteration, self.before_dpo, self.without_b,
+                                    self.carried_sft)
 
 
 @dataclass
@@ -174,17 +176,33 @@ def stages_of(layout: RunLayout) -> list[Stage]:
     """
     stages = [Stage("base", "base", layout.eval_base / "eval.json", None)]
     without_b = layout.eval_without_b / "eval.json"
+    carry = _carry(layout)
     for i in layout.iterations():
         if i == 1 and without_b.exists():
             stages.append(Stage("without_b", "iter_1 after DPO on P only (w/o B)", without_b,
                                 None, 1, without_b=True))
+        carried = carry == "after_sft_on_b" and i > 1
+        start = f" (from iter_{i - 1} after SFT on B)" if carried else ""
         sft = layout.eval_sft(i) / "eval.json"
         if i >= 1 and sft.exists():
-            stages.append(Stage(f"iter_{i}_sft", f"iter_{i} after SFT on B (w/o DPO)", sft, None,
-                                i, before_dpo=True))
-        label = f"iter_{i} (expert SFT)" if i == 0 else f"iter_{i}"
-        stages.append(Stage(f"iter_{i}", label, layout.eval(i) / "eval.json", None, i))
+            stages.append(Stage(f"iter_{i}_sft", f"iter_{i} after SFT on B (w/o DPO){start}", sft,
+                                None, i, before_dpo=True, carried_sft=carried))
+        label = f"iter_{i} (expert SFT)" if i == 0 else f"iter_{i}{start}"
+        stages.append(Stage(f"iter_{i}", label, layout.eval(i) / "eval.json", None, i,
+                            carried_sft=carried))
     return stages
+
+
+def _carry(layout: RunLayout) -> str:
+    """The run's ``loop.carry`` from its config.yaml: the schema's default (``after_dpo``) where
+    the file, its ``loop`` or the key is missing or unreadable (the report reads any folder)."""
+    try:
+        data = yaml.safe_load(layout.config.read_text()) if layout.config.is_file() else None
+    except (OSError, yaml.YAMLError):
+        data = None
+    loop = data.get("loop") if isinstance(data, dict) else None
+    carry = loop.get("carry") if isinstance(loop, dict) else None
+    return carry if isinstance(carry, str) else "after_dpo"
 
 
 def load_run(root: Path) -> Run:
