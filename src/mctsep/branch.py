@@ -18,7 +18,8 @@ What may change, and what it redoes:
 - SFT on B's own settings (``SFT_ON_B_ONLY``): iteration 1's SFT on B, its evaluation, and DPO
   onwards (DPO starts from the SFT-on-B adapter); the w/o B ablation, which never reads B, is kept.
 - What iteration 1 hands to iteration 2 (``LATER``, ``loop.carry``): iteration 2 onwards;
-  all of iteration 1 is kept.
+  all of iteration 1 is kept. A change of which B the later SFT on B trains on
+  (``AFTER_SEARCH_2``, ``loop.b_scope``) also keeps iteration 2's search: from its SFT on B on.
 - Where and how fast the run runs (``NOT_READ``): nothing.
 
 Everything after iteration 1's DPO depends on it (the w/o B ablation trains on its rows, iteration
@@ -51,8 +52,10 @@ BRANCHED = "branched.json"
 MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
 B_MINING = ("search.b_rule",)
 SFT_ON_B_ONLY = ("train.b_epochs", *B_MINING)
-# read first by iteration 2 (which adapter it starts from)
-LATER = ("loop.carry",)
+# read first by iteration 2 (which adapter it starts from, which B its SFT on B trains on)
+LATER = ("loop.carry", "loop.b_scope")
+# of those, read first by iteration 2's SFT on B: its search is kept
+AFTER_SEARCH_2 = ("loop.b_scope",)
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")
@@ -100,6 +103,12 @@ def _later_only(changed: dict[str, tuple[Any, Any]]) -> bool:
     return all(k in LATER or _free(k) for k in changed)
 
 
+def _after_search_2(changed: dict[str, tuple[Any, Any]]) -> bool:
+    """Every change that is not free is read first by iteration 2's SFT on B: its search is
+    kept (the trees and rows do not depend on it)."""
+    return all(k in AFTER_SEARCH_2 or _free(k) for k in changed)
+
+
 def _remines(changed: dict[str, tuple[Any, Any]]) -> bool:
     """Some change is B's or P's mining, so iteration 1's rows are derived again from its trees."""
     return any(k in (*MINING, *B_MINING) for k in changed)
@@ -125,7 +134,11 @@ def redone(layout: RunLayout, changed: dict[str, tuple[Any, Any]]) -> list[Path]
                   it / "dpo_log.json", it / "preference.json", layout.eval(1)]
     if not _sft_on_b_only(changed):
         stale.append(layout.without_b.parent)
-    stale += [layout.iteration(i) for i in layout.iterations() if i >= 2]
+    for i in (i for i in layout.iterations() if i >= 2):
+        if i == 2 and _after_search_2(changed):
+            stale += [p for p in layout.iteration(2).iterdir() if p != layout.search(2)]
+        else:
+            stale.append(layout.iteration(i))
     if _remines(changed):
         stale.append(layout.search(1) / "summary.json")
     stale += [layout.root / name for name in REPORT]
@@ -142,6 +155,8 @@ def stale_timing(stage: str, changed: dict[str, tuple[Any, Any]]) -> bool:
         return _touches_sft_on_b(changed)
     head = stage.split(":", 1)[0]
     if head.startswith("iteration ") and head.removeprefix("iteration ").isdigit():
+        if stage == "iteration 2: search":
+            return not _after_search_2(changed)
         return int(head.removeprefix("iteration ")) >= 2
     return False
 
@@ -203,6 +218,8 @@ def branch(source: Path, out: Path, sets: list[str],
             "SFT on B, its evaluation, " if _touches_sft_on_b(changed) else "") + "then DPO on P"
     elif _touches_sft_on_b(changed):
         redo = "iteration 1's SFT on B, its evaluation, then DPO on P"
+    elif _after_search_2(changed) and not all(_free(k) for k in changed):
+        redo = "iteration 2's SFT on B"
     elif _later_only(changed) and not all(_free(k) for k in changed):
         redo = "iteration 2"
     else:

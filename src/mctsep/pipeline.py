@@ -188,7 +188,8 @@ class Pipeline:
             steps.append(PlannedStage(f"iteration {i}: search", self.search, (i,),
                                       (self.handed(i - 1),), (found,)))
             steps.append(PlannedStage(f"iteration {i}: SFT on B", self.sft_on_b, (i,),
-                                      (found, self.handed(i - 1)), (layout.adapter_sft(i),)))
+                                      (*self.b_sources(i), self.handed(i - 1)),
+                                      (layout.adapter_sft(i),)))
             if loop.eval_sft_on_b:  # the paper's "w/o DPO" row, from the same data
                 steps.append(PlannedStage(
                     f"iteration {i}: eval after SFT on B", self.evaluate,
@@ -220,6 +221,12 @@ class Pipeline:
         if i == 0 or self.cfg.loop.carry == "after_dpo":
             return self.layout.adapter(i)
         return self.layout.adapter_sft(i)
+
+    def b_sources(self, i: int) -> list[Path]:
+        """The searches whose B iteration ``i``'s SFT on B trains on (``loop.b_scope``): its
+        own, or every one so far. Each search's summary.json, written after its B."""
+        first = 1 if self.cfg.loop.b_scope == "all" else i
+        return [self.layout.search(j) / "summary.json" for j in range(first, i + 1)]
 
     def stage_names(self) -> list[str]:
         return [step.name for step in self.plan()]
@@ -335,7 +342,8 @@ class Pipeline:
         out = self.layout.adapter_sft(i)
         if out.exists():
             return
-        rows = read_jsonl(self.layout.search(i) / "sft.jsonl")
+        rows = [row for found in self.b_sources(i)
+                for row in read_jsonl(found.parent / "sft.jsonl")]
         log = self.layout.iteration(i) / "sft_log.json"
         start = self.handed(i - 1)
 
@@ -344,7 +352,8 @@ class Pipeline:
                 self.say(f"iteration {i}: B is empty; the policy passes to DPO unchanged")
                 _copy_adapter(start, pending)
                 return
-            self.say(f"iteration {i}: SFT on {len(rows)} rows of B")
+            scope = f" (iterations 1-{i})" if len(self.b_sources(i)) > 1 else ""
+            self.say(f"iteration {i}: SFT on {len(rows)} rows of B{scope}")
             train_sft(self.base_model, rows, pending, self.cfg.train.for_b(),
                       adapter=start, callbacks=self._bar(f"iter {i}: SFT"))
 

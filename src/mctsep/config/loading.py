@@ -58,6 +58,7 @@ INTRODUCED: dict[str, Any] = {
     "train.b_epochs": None,
     "search.b_rule": "all",
     "loop.carry": "after_dpo",
+    "loop.b_scope": "iteration",
 }
 
 

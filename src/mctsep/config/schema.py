@@ -362,6 +362,12 @@ class LoopConfig(Section):
         "the paper's 'w/o DPO' line carried through the iterations, DPO still trained and "
         "evaluated beside it each iteration. Why: on the reference ALFWorld run DPO on P "
         "lowered success in each of four variants (results/2026-12-24-alfworld-reference)."))
+    b_scope: Literal["iteration", "all"] = Field("iteration", description=(
+        "Which B iteration i's SFT on B trains on: 'iteration', the B its own search found (the "
+        "paper's Algorithm 1); 'all' (ours), every iteration's B so far (1..i), a replay of "
+        "earlier finds beside the new ones. Why: on the reference ALFWorld run more passes over "
+        "one iteration's 115 trajectories kept raising success (1, 3, 5 passes: 0.41, 0.50, "
+        "0.54), so the number of distinct trajectories trained on is a lever of its own."))
     seed: int = 0
 
 
