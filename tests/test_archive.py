@@ -13,9 +13,11 @@ from safetensors.torch import load_file, save_file
 
 from mctsep.archive import (
     MANIFEST,
+    POINTER,
     ArchiveError,
     pack,
     recorded_run,
+    remembered,
     round_adapter,
     tensor_dtypes,
     unpack,
@@ -263,3 +265,42 @@ def test_a_folder_is_unpacked_whole_or_not_at_all_and_one_there_is_kept(tmp_path
         unpack_folder(archive, "iter_0/adapter", other)
     assert not other.exists()  # a failed unpack leaves no adapter folder behind
     assert not other.parent.exists() or not list(other.parent.iterdir())  # nor a pending one
+
+
+def test_a_run_folder_remembers_the_archive_it_was_packed_into_or_unpacked_from(
+    tmp_path: Path
+) -> None:
+    run, dest = make_run(tmp_path / "run"), tmp_path / "results" / "run"
+    assert remembered(run) is None  # never archived
+    pack(run, dest)
+    assert remembered(run).resolve() == dest.resolve()  # type: ignore[union-attr]
+    assert POINTER not in json.loads((dest / MANIFEST).read_text())["files"]  # hidden: not packed
+    fresh = tmp_path / "fresh"
+    unpack(dest, fresh)
+    assert remembered(fresh).resolve() == dest.resolve()  # type: ignore[union-attr]
+    picked = tmp_path / "picked"
+    unpack(dest, picked, only="iter_1/adapter")  # the demo's pick of adapters: not a run
+    assert remembered(picked) is None
+    (dest / MANIFEST).unlink()  # the archive is gone: nothing to keep packing into
+    assert remembered(run) is None
+
+
+def test_a_run_resumed_in_place_keeps_packing_into_its_archive(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mctsep.cli import run_cmd
+    from mctsep.config import EnvConfig, RunConfig
+    from mctsep.core.layout import RunLayout
+    from mctsep.pipeline import save_config
+
+    run, dest = tmp_path / "run", tmp_path / "results" / "run"
+    save_config(RunConfig(env=EnvConfig(name="generated")), RunLayout(run))
+    pack(run, dest)
+    got: dict[str, object] = {}
+    monkeypatch.setattr(run_cmd, "execute", lambda _cfg, _root, **kw: got.update(kw))
+    assert main(["run", "--resume", str(run)]) == 0
+    assert Path(str(got["archive"])).resolve() == dest.resolve()
+    assert "packing into" in capsys.readouterr().out
+    other = tmp_path / "elsewhere"
+    assert main(["run", "--resume", str(run), "--archive", str(other)]) == 0
+    assert got["archive"] == other  # an explicit --archive wins

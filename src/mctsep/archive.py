@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mctsep.core.atomic import write_json
+from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.cache_dir import cache_dir
 from mctsep.core.errors import UserError
 from mctsep.core.files import read_json
@@ -49,6 +49,9 @@ ADAPTER_FILE = "adapter_model.safetensors"
 # the report (`mctsep report` draws it again from the files): report.html, plots/, trees/ at the
 # run's top level (a search's trees lie deeper, in iter_<i>/search/trees/, and are archived)
 REPORT = ("report.html", "plots", "trees")
+# In a run folder (hidden, so never archived): the archive it was last packed into or unpacked
+# from, so `mctsep run --resume RUN` in place keeps packing there (``remembered``).
+POINTER = ".archive"
 GZIPPED = (".json", ".jsonl")
 SIXTEEN_BITS = ("float16", "bfloat16")
 FLOAT_CODES = {"F64": "float64", "F32": "float32", "F16": "float16", "BF16": "bfloat16"}
@@ -252,6 +255,7 @@ def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
                                                                       dest.resolve())
         manifest = {**manifest, "format": FORMAT_WITH_BASE, "base": named}
     write_json(dest / MANIFEST, manifest, indent=1)
+    remember(run, dest)
     size = sum((dest / e["stored"]).stat().st_size for e in own)
     if say is not None and written + removed:
         say(f"archived {run} -> {dest}: {written} files written, {unchanged} unchanged, "
@@ -300,7 +304,28 @@ def unpack(dest: Path, run: Path, only: str | None = None) -> int:
         # the packed mtime back, so the next pack sees the file unchanged and rewrites nothing
         os.utime(target, ns=(entry["mtime_ns"], entry["mtime_ns"]))
         written += 1
+    if name is None:  # a whole run, not the demo's pick of a reference's adapters
+        remember(run, dest)
     return written
+
+
+def remember(run: Path, dest: Path) -> None:
+    """Record in run folder ``run`` that archive ``dest`` holds it (relative to the run, so a
+    checkout moved whole keeps the link)."""
+    with atomic_open(Path(run) / POINTER) as fh:
+        fh.write(os.path.relpath(Path(dest).resolve(), Path(run).resolve()) + "\n")
+
+
+def remembered(run: Path) -> Path | None:
+    """The archive run folder ``run`` was last packed into or unpacked from, where it is still
+    one; None for a run never archived. Why: a run resumed in place (``--resume RUN``) after
+    one resumed from its archive would otherwise stop packing without a word."""
+    pointer = Path(run) / POINTER
+    try:
+        dest = (Path(run) / pointer.read_text().strip()).resolve()
+    except (OSError, ValueError):
+        return None
+    return Path(os.path.relpath(dest)) if is_archive(dest) else None
 
 
 def archived_folder(path: Path) -> tuple[Path, str] | None:

@@ -77,10 +77,11 @@ def run(
     where the searches run does not change what they find, so a run started on a laptop can be
     continued on a cluster. --resume ARCHIVE (a folder `--archive` wrote) unpacks the run into
     --out (default: the folder it was packed from), continues it, and keeps packing into
-    ARCHIVE."""
+    ARCHIVE; --resume DIR in place keeps packing into the archive DIR was last packed into or
+    unpacked from."""
     scale = {"parallel.workers": workers, "parallel.ray_address": ray_address}
     if resume is not None:
-        from mctsep.archive import is_archive, recorded_run, unpack
+        from mctsep.archive import POINTER, is_archive, recorded_run, remembered, unpack
         from mctsep.pipeline import load_config
 
         if is_archive(resume):
@@ -92,6 +93,9 @@ def run(
         elif out is not None:
             raise ConfigError("--resume DIR continues DIR in place: drop --out (it names where "
                               "to unpack only when DIR is an archive)")
+        elif archive is None and (archive := remembered(resume)) is not None:
+            console.print(f"packing into {archive} as before ({resume / POINTER}; --archive "
+                          "DEST packs elsewhere)", highlight=False)
         if config is not None or preset is not None or env or mode or model or iterations:
             raise ConfigError("--resume continues a run with its own config.yaml: drop --config, "
                               "--preset, --env, --mode, --model and --iterations (or start a "
