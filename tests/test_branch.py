@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from mctsep.archive import pack
+from mctsep.archive import pack, remembered
 from mctsep.branch import BRANCHED, BranchError, branch, redone, stale_timing
 from mctsep.cli.app import main
 from mctsep.collect.writer import b_of, pairs_of
@@ -109,6 +109,7 @@ def test_a_dpo_change_from_an_archive_keeps_the_search_and_goes_through_the_cli(
     assert main(["branch", str(archive), "--out", str(out), "--set", "train.rpo_alpha=0.5",
                  "--set", "parallel.workers=2"]) == 0
     layout = RunLayout(out)
+    assert remembered(out) is None  # another run: a resume in place never packs over the source
     assert (layout.search(1) / "summary.json").is_file()  # the search is untouched
     assert not layout.adapter(1).exists() and layout.adapter_sft(1).is_dir()
     assert load_config(out).train.rpo_alpha == 0.5

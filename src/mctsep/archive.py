@@ -268,14 +268,16 @@ def recorded_run(dest: Path) -> Path:
     return Path(read_json(Path(dest) / MANIFEST, dict)["run"])
 
 
-def unpack(dest: Path, run: Path, only: str | None = None) -> int:
+def unpack(dest: Path, run: Path, only: str | None = None, link: bool = True) -> int:
     """Restore run folder ``run`` from archive ``dest``; returns the files written.
 
     A file the run folder already holds, as new as the packed one or newer, is kept: a run
     folder that went on after the last pack (the same machine) is never set back. Adapters come
     back in the dtype they were trained in. ``only``: restore just the files under this
     run-relative folder ("iter_0/adapter"), as the demo takes a reference run's adapters
-    without its megabytes of trees.
+    without its megabytes of trees. ``link``: record ``dest`` as the run's archive
+    (``remember``), so a resume in place packs back into it; False for a copy that becomes
+    another run (a branch) or a scratch folder, which must never pack over ``dest``.
     """
     dest, run = Path(dest), Path(run)
     if not is_archive(dest):
@@ -304,7 +306,7 @@ def unpack(dest: Path, run: Path, only: str | None = None) -> int:
         # the packed mtime back, so the next pack sees the file unchanged and rewrites nothing
         os.utime(target, ns=(entry["mtime_ns"], entry["mtime_ns"]))
         written += 1
-    if name is None:  # a whole run, not the demo's pick of a reference's adapters
+    if link and name is None:  # a whole run, not the demo's pick of a reference's adapters
         remember(run, dest)
     return written
 

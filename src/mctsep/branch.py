@@ -232,7 +232,7 @@ def branch(source: Path, out: Path, sets: list[str],
 def _fetch(source: Path, staging: Path) -> None:
     """The source's files (no hidden ones: locks, pending stages, checkpoints) into staging."""
     if is_archive(source):
-        unpack(source, staging)
+        unpack(source, staging, link=False)  # another run: it must never pack over its source
         return
     shutil.copytree(source, staging, ignore=shutil.ignore_patterns(".*"))
 

@@ -27,7 +27,7 @@ def report(
         # read from a scratch copy: the archive's files are gzipped, and a committed results
         # folder gets no report files written into it
         with tempfile.TemporaryDirectory(prefix="mctsep-tables-") as scratch:
-            unpack(run, Path(scratch))
+            unpack(run, Path(scratch), link=False)
             print_tables(Path(scratch), f"archived run ({run})")
         return
     if tables:
