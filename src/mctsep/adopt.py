@@ -49,7 +49,7 @@ DPO_ONLY = (
 PHASE1_IGNORES = (
     "search.", "parallel.", "loop.iterations", "loop.search_split", "loop.search_tasks",
     "loop.unseen_search_tasks", "loop.eval_sft_on_b", "loop.eval_without_b",
-    "loop.eval_base", "loop.eval_base_last", "loop.carry", "loop.b_scope",
+    "loop.eval_base", "loop.eval_base_last", "loop.carry", "loop.b_scope", "loop.lr_decay",
     "policy.critic_question",
     *DPO_ONLY, "train.b_epochs", "train.logging_steps", "train.threads",
 )

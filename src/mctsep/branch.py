@@ -19,7 +19,8 @@ What may change, and what it redoes:
   onwards (DPO starts from the SFT-on-B adapter); the w/o B ablation, which never reads B, is kept.
 - What iteration 1 hands to iteration 2 (``LATER``, ``loop.carry``): iteration 2 onwards;
   all of iteration 1 is kept. A change of which B the later SFT on B trains on
-  (``AFTER_SEARCH_2``, ``loop.b_scope``) also keeps iteration 2's search: from its SFT on B on.
+  or of how fast later iterations learn (``AFTER_SEARCH_2``: ``loop.b_scope``,
+  ``loop.lr_decay``) also keeps iteration 2's search: from its SFT on B on.
 - Where and how fast the run runs (``NOT_READ``): nothing.
 
 Everything after iteration 1's DPO depends on it (the w/o B ablation trains on its rows, iteration
@@ -53,9 +54,9 @@ MINING = ("search.pair_rule", "search.pair_margin", "search.pair_min_visits")
 B_MINING = ("search.b_rule",)
 SFT_ON_B_ONLY = ("train.b_epochs", *B_MINING)
 # read first by iteration 2 (which adapter it starts from, which B its SFT on B trains on)
-LATER = ("loop.carry", "loop.b_scope")
+LATER = ("loop.carry", "loop.b_scope", "loop.lr_decay")
 # of those, read first by iteration 2's SFT on B: its search is kept
-AFTER_SEARCH_2 = ("loop.b_scope",)
+AFTER_SEARCH_2 = ("loop.b_scope", "loop.lr_decay")
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")

@@ -32,7 +32,7 @@ from typing import Any
 import yaml
 
 from mctsep.archive import pack, round_adapter
-from mctsep.config import DEFAULT_MODEL, ConfigError, PolicyConfig, RunConfig
+from mctsep.config import DEFAULT_MODEL, ConfigError, PolicyConfig, RunConfig, TrainConfig
 from mctsep.core import failpoints
 from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.errors import TrainError
@@ -228,6 +228,12 @@ class Pipeline:
         first = 1 if self.cfg.loop.b_scope == "all" else i
         return [self.layout.search(j) / "summary.json" for j in range(first, i + 1)]
 
+    def train_config(self, i: int) -> TrainConfig:
+        """The training settings of iteration ``i``'s SFT on B and DPO: ``train``'s, learning
+        rates scaled by ``loop.lr_decay ** (i - 1)`` (iteration 1 and the w/o B ablation train
+        at ``train``'s own)."""
+        return self.cfg.train.scaled(self.cfg.loop.lr_decay ** max(i - 1, 0))
+
     def stage_names(self) -> list[str]:
         return [step.name for step in self.plan()]
 
@@ -342,8 +348,8 @@ class Pipeline:
         out = self.layout.adapter_sft(i)
         if out.exists():
             return
-        rows = [row for found in self.b_sources(i)
-                for row in read_jsonl(found.parent / "sft.jsonl")]
+        sources = self.b_sources(i)
+        rows = [row for found in sources for row in read_jsonl(found.parent / "sft.jsonl")]
         log = self.layout.iteration(i) / "sft_log.json"
         start = self.handed(i - 1)
 
@@ -352,9 +358,12 @@ class Pipeline:
                 self.say(f"iteration {i}: B is empty; the policy passes to DPO unchanged")
                 _copy_adapter(start, pending)
                 return
-            scope = f" (iterations 1-{i})" if len(self.b_sources(i)) > 1 else ""
-            self.say(f"iteration {i}: SFT on {len(rows)} rows of B{scope}")
-            train_sft(self.base_model, rows, pending, self.cfg.train.for_b(),
+            scope = f" (iterations 1-{i})" if len(sources) > 1 else ""
+            config = self.train_config(i).for_b()
+            rate = "" if config.learning_rate == self.cfg.train.learning_rate else \
+                f" at learning rate {config.learning_rate:.3g}"
+            self.say(f"iteration {i}: SFT on {len(rows)} rows of B{scope}{rate}")
+            train_sft(self.base_model, rows, pending, config,
                       adapter=start, callbacks=self._bar(f"iter {i}: SFT"))
 
         def logs(pending: Path) -> None:
@@ -373,7 +382,7 @@ class Pipeline:
         write_jsonl(it / "dpo_train.jsonl", train)
         write_jsonl(it / "dpo_heldout.jsonl", heldout)
         self._dpo(f"iteration {i}", self.layout.adapter_sft(i), train, heldout, out=out,
-                  folder=it, name=f"dpo_{i}", bar=f"iter {i}: DPO")
+                  folder=it, name=f"dpo_{i}", bar=f"iter {i}: DPO", config=self.train_config(i))
 
     def dpo_without_b(self) -> None:
         """The paper's "w/o B": iteration 1's DPO rows (train and held out, as its DPO split
@@ -390,11 +399,12 @@ class Pipeline:
         train, heldout = (read_jsonl(f) for f in files)
         self.layout.without_b.mkdir(parents=True, exist_ok=True)  # its pending adapter's parent
         self._dpo("ablation w/o B", self.layout.adapter(0), train, heldout, out=out,
-                  folder=self.layout.without_b, name="dpo_without_b", bar="w/o B: DPO")
+                  folder=self.layout.without_b, name="dpo_without_b", bar="w/o B: DPO",
+                  config=self.cfg.train)
 
     def _dpo(self, who: str, start: Path, train: list[dict[str, Any]],
              heldout: list[dict[str, Any]], *, out: Path, folder: Path, name: str,
-             bar: str) -> None:
+             bar: str, config: TrainConfig) -> None:
         """DPO from ``start`` into adapter ``out`` (``start`` copied when P is empty), its log
         and held-out preference metrics before/after into ``folder``; ``who`` leads each line."""
         from mctsep.train.dpo import train_dpo
@@ -410,8 +420,10 @@ class Pipeline:
                 self.say(f"{who}: P is empty; no DPO ({copied} copied unchanged)")
                 _copy_adapter(start, pending)
                 return
-            self.say(f"{who}: DPO on {len(train)} pairs ({len(heldout)} held out)")
-            train_dpo(self.base_model, train, pending, self.cfg.train, adapter=start,
+            rate = "" if config.learning_rate == self.cfg.train.learning_rate else \
+                f" at learning rate {config.dpo_learning_rate or config.learning_rate:.3g}"
+            self.say(f"{who}: DPO on {len(train)} pairs ({len(heldout)} held out){rate}")
+            train_dpo(self.base_model, train, pending, config, adapter=start,
                       callbacks=self._bar(bar))
 
         def logs_and_metrics(pending: Path) -> None:

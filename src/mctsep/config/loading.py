@@ -59,6 +59,7 @@ INTRODUCED: dict[str, Any] = {
     "search.b_rule": "all",
     "loop.carry": "after_dpo",
     "loop.b_scope": "iteration",
+    "loop.lr_decay": 1.0,
 }
 
 

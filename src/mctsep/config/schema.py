@@ -310,6 +310,15 @@ class TrainConfig(Section):
         return self if self.b_epochs is None else self.model_copy(
             update={"epochs": self.b_epochs})
 
+    def scaled(self, factor: float) -> TrainConfig:
+        """These settings with both stages' learning rates times ``factor``
+        (``loop.lr_decay``)."""
+        if factor == 1.0:
+            return self
+        dpo = None if self.dpo_learning_rate is None else self.dpo_learning_rate * factor
+        return self.model_copy(update={"learning_rate": self.learning_rate * factor,
+                                       "dpo_learning_rate": dpo})
+
 
 class LoopConfig(Section):
     """Algorithm 1's outer loop and the data each stage draws (not given by the paper: ours)."""
@@ -368,6 +377,11 @@ class LoopConfig(Section):
         "earlier finds beside the new ones. Why: on the reference ALFWorld run more passes over "
         "one iteration's 115 trajectories kept raising success (1, 3, 5 passes: 0.41, 0.50, "
         "0.54), so the number of distinct trajectories trained on is a lever of its own."))
+    lr_decay: float = Field(1.0, gt=0, le=1, description=(
+        "Iteration i's SFT on B and DPO train at lr_decay^(i-1) times train's learning rates "
+        "(1: every iteration at the same rates, the paper; ours). Why: on the reference "
+        "ALFWorld run iteration 2's five passes over new rooms at iteration 1's rate lost 10 "
+        "games iteration 1 had won, and won 6 (results/2026-12-24-alfworld-reference)."))
     seed: int = 0
 
 
