@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -106,17 +107,31 @@ class Run:
         plays one environment, so its plots and tables lead with one headline."""
         return "reward" if any(s.metric == "reward" for s in self.evaluated()) else "success"
 
+    @cached_property
+    def config(self) -> dict[str, Any]:
+        """config.yaml as nested dicts; {} where it is missing, unreadable or not a mapping
+        (the report reads any folder, so each setting it needs falls back to the schema's
+        default)."""
+        try:
+            data = yaml.safe_load(self.config_text or "")
+        except yaml.YAMLError:
+            return {}
+        return data if isinstance(data, dict) else {}
+
     @property
     def env_name(self) -> str | None:
         """The environment named in config.yaml (``env: {name: ...}``, or a bare ``env: name``)."""
-        try:
-            data = yaml.safe_load(self.config_text or "") or {}
-        except yaml.YAMLError:
-            return None
-        env = data.get("env") if isinstance(data, dict) else None
+        env = self.config.get("env")
         if isinstance(env, dict):
             env = env.get("name", "alfworld")  # EnvConfig's default name
         return env if isinstance(env, str) else None
+
+    @property
+    def carry(self) -> str:
+        """The run's ``loop.carry``; the schema's default (``after_dpo``) where it is not given."""
+        loop = self.config.get("loop")
+        carry = loop.get("carry") if isinstance(loop, dict) else None
+        return carry if isinstance(carry, str) else "after_dpo"
 
     def spec(self) -> EnvSpec | None:
         """The registered environment config.yaml names (None when it names none known here)."""
@@ -165,8 +180,9 @@ def check_run_dir(root: Path) -> RunLayout:
     return layout
 
 
-def stages_of(layout: RunLayout) -> list[Stage]:
-    """Every stage in the order the loop evaluates them, reports not read yet.
+def stages_of(layout: RunLayout, carry: str = "after_dpo") -> list[Stage]:
+    """Every stage in the order the loop evaluates them, reports not read yet; ``carry`` is the
+    run's ``loop.carry``, which names where a later iteration started.
 
     An iteration's evaluation after SFT on B comes before its final one (after DPO) and is listed
     only where its eval.json exists: the loop writes it only with ``loop.eval_sft_on_b``, so a
@@ -176,7 +192,6 @@ def stages_of(layout: RunLayout) -> list[Stage]:
     """
     stages = [Stage("base", "base", layout.eval_base / "eval.json", None)]
     without_b = layout.eval_without_b / "eval.json"
-    carry = _carry(layout)
     for i in layout.iterations():
         if i == 1 and without_b.exists():
             stages.append(Stage("without_b", "iter_1 after DPO on P only (w/o B)", without_b,
@@ -191,18 +206,6 @@ def stages_of(layout: RunLayout) -> list[Stage]:
         stages.append(Stage(f"iter_{i}", label, layout.eval(i) / "eval.json", None, i,
                             carried_sft=carried))
     return stages
-
-
-def _carry(layout: RunLayout) -> str:
-    """The run's ``loop.carry`` from its config.yaml: the schema's default (``after_dpo``) where
-    the file, its ``loop`` or the key is missing or unreadable (the report reads any folder)."""
-    try:
-        data = yaml.safe_load(layout.config.read_text()) if layout.config.is_file() else None
-    except (OSError, yaml.YAMLError):
-        data = None
-    loop = data.get("loop") if isinstance(data, dict) else None
-    carry = loop.get("carry") if isinstance(loop, dict) else None
-    return carry if isinstance(carry, str) else "after_dpo"
 
 
 def load_run(root: Path) -> Run:
@@ -220,7 +223,8 @@ def load_run(root: Path) -> Run:
             return None
 
     config_text = layout.config.read_text() if layout.config.is_file() else None
-    run = Run(root, config_text, stages_of(layout), [], problems)
+    run = Run(root, config_text, [], [], problems)
+    run.stages = stages_of(layout, run.carry)
     spec = run.spec()
     default_metric = spec.metric if spec is not None else "success"
     for stage in run.stages:
