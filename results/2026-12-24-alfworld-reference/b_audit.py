@@ -17,13 +17,15 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from mctsep.search.tree import ROOT, Tree
+from mctsep.search.extract import greedy_path, success_trajectories
+from mctsep.search.tree import Tree
 
 
 def greedy_won(tree: Tree) -> bool:
-    root = tree.nodes[ROOT]
-    top = tree.nodes[max(root.children, key=lambda i: tree.nodes[i].prior)]
-    return top.won or bool(top.rollouts and top.rollouts[0].won)
+    """The greedy path (extract.greedy_path, what search.b_rule beyond_greedy drops) is one of
+    the tree's winning trajectories."""
+    path = greedy_path(tree)
+    return path is not None and any(t.actions == path for t in success_trajectories(tree))
 
 
 def main() -> None:
