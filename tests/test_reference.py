@@ -29,8 +29,10 @@ from mctsep.core.state import State
 from mctsep.pipeline import Pipeline, save_config
 from mctsep.reference import (
     LIVE,
+    Adapted,
     archive_of,
     evaluate_reference,
+    final_adapter,
     label_of,
     plan_reference,
     recorded_label,
@@ -99,18 +101,20 @@ def repo(tmp_path_factory: pytest.TempPathFactory, base_model: Path) -> Path:
 
 
 def fake_archive(root: Path, folder: str, cfg: RunConfig, base: str,
-                 iterations: Sequence[int] = (0, 2)) -> Path:
+                 iterations: Sequence[int] = (0, 2), sft: Sequence[int] = (),
+                 archive: str = "run") -> Path:
     """A reference archive without training: ``cfg`` as its config.yaml and small adapter files
-    whose adapter_config.json names ``base`` as their base model."""
-    run = root / "runs" / folder
-    save_config(cfg, RunLayout(run))
-    for i in iterations:
-        adapter = RunLayout(run).adapter(i)
+    whose adapter_config.json names ``base`` as their base model: the final adapters of
+    ``iterations``, the SFT-on-B ones of ``sft``; packed into results/<folder>/<archive>."""
+    run = root / "runs" / folder / archive
+    layout = RunLayout(run)
+    save_config(cfg, layout)
+    for adapter in (*map(layout.adapter, iterations), *map(layout.adapter_sft, sft)):
         adapter.mkdir(parents=True)
         save_file({"a.lora_A.weight": torch.zeros(2, 4, dtype=torch.float16)},
                   str(adapter / ADAPTER_FILE))
         write_json(adapter / "adapter_config.json", {"base_model_name_or_path": base, "r": 2})
-    dest = root / "results" / folder / "run"
+    dest = root / "results" / folder / archive
     pack(run, dest)
     return dest
 
@@ -123,8 +127,8 @@ def test_the_demo_finds_unpacks_evaluates_and_labels_the_reference(
     assert ref is not None and ref.name == GENERATED
     assert ref.iterations == (0, 1)  # the last iteration with an adapter; iteration 2 has none
     assert ref.label == f"reference run ({GENERATED})"  # trained on the demo's own games
-    assert said == [f"{ref.label}: its adapters after expert SFT and after iteration 1 are "
-                    "evaluated on the same tasks after this demo's own stages"]
+    assert said == [f"{ref.label}: its adapters after expert SFT and after MCTS-EP iteration 1 "
+                    "are evaluated on the same tasks after this demo's own stages"]
 
     demo = full_run(tmp_path / "demo")  # the demo's own stages, evaluated
     asked = Asked()
@@ -183,6 +187,57 @@ def test_a_reference_carried_from_sft_on_b_is_named_so_in_its_evaluations(
               for i in ref.iterations]
     assert stages == [f"{ref.label}: after expert SFT",
                       f"{ref.label}: after MCTS-EP iteration 2, from iteration 1's SFT on B"]
+
+
+@pytest.mark.parametrize(("trained", "carried", "final"), [
+    ((Adapted(0),), False, None),
+    ((Adapted(0), Adapted(1, True), Adapted(1)), False, Adapted(1)),  # after DPO (the paper)
+    ((Adapted(0), Adapted(1, True)), False, Adapted(1, True)),  # no DPO trained: SFT on B's
+    ((Adapted(0), Adapted(1, True), Adapted(1), Adapted(2, True), Adapted(2)), True,
+     Adapted(2, True)),  # the run carries SFT on B on: that line is its policy
+    ((Adapted(0), Adapted(1, True), Adapted(1), Adapted(2, True)), False, Adapted(2, True)),
+])
+def test_the_final_adapter_is_the_last_iterations_policy(
+    trained: tuple[Adapted, ...], carried: bool, final: Adapted | None
+) -> None:
+    assert final_adapter(trained, carried) == final
+
+
+def test_a_headline_file_leads_the_demo_to_a_branch_and_its_sft_on_b_adapter(
+    base_model: Path, tmp_path: Path
+) -> None:
+    """A results folder whose best chain is a branch measuring SFT on B (no DPO trained):
+    its HEADLINE names the branch, and the demo evaluates that branch's SFT-on-B adapter into
+    the reference folder's eval_sft, named as the run names that stage."""
+    folder = f"{DATE}-generated-reference"
+    generated = RunConfig(env=EnvConfig(name="generated"))
+    fake_archive(tmp_path, folder, generated, str(base_model))  # run/: iterations 0 and 2
+    branch = fake_archive(tmp_path, folder, generated, str(base_model), iterations=(0,),
+                          sft=(1,), archive="branch_b5")
+    results = tmp_path / "results" / folder
+    (results / "HEADLINE").write_text("# the README's headline row\nbranch_b5\n")
+    cfg, said = tiny(base_model), []
+    ref = plan_reference(cfg, say=said.append, roots=[tmp_path])
+    assert ref is not None and ref.archive == branch and ref.adapters == (Adapted(0),
+                                                                          Adapted(1, True))
+    assert ref.name == f"results/{folder}/branch_b5"
+    assert said[-1].endswith("its adapters after expert SFT and after SFT on B, iteration 1 "
+                             "(w/o DPO) are evaluated on the same tasks after this demo's own "
+                             "stages")
+    assert archive_of(results) == branch  # --reference RESULTS follows it too
+    asked = Asked()
+    out = evaluate_reference(Pipeline(cfg, tmp_path / "demo", say=lambda _m: None,
+                                      policy_factory=asked), ref)
+    layout = RunLayout(out)
+    assert asked.adapters == [layout.adapter(0), layout.adapter_sft(1)]
+    report = json.loads((layout.eval_sft(1) / "eval.json").read_text())
+    assert report["meta"]["stage"] == f"{ref.label}: after SFT on B, iteration 1 (w/o DPO)"
+    assert [str(v) for v in stage_table(out).columns[0].cells] == [
+        "after expert SFT", "after SFT on B, iteration 1 (w/o DPO)"]
+
+    (results / "HEADLINE").write_text("branch_b9\n")  # a folder that is not there
+    with pytest.raises(ArchiveError, match=r"HEADLINE: names 'branch_b9', not an archive"):
+        plan_reference(cfg, say=said.append, roots=[tmp_path])
 
 
 def test_alfworld_adapters_play_generated_games_and_the_label_says_so(tmp_path: Path) -> None:

@@ -2,13 +2,15 @@
 
 Why: the demo proves every stage runs, but one small iteration on 2 searched tasks cannot show
 what MCTS-EP does; the reference runs (issue #19: ``results/<date>-<env>-reference/run``, an
-archive made by ``mctsep.archive``) can. Evaluating their adapters after expert SFT and after
-their last iteration on the demo's own tasks, with the demo's own evaluation, puts the measured
+archive made by ``mctsep.archive``, or the branch of it the folder's ``HEADLINE`` names) can.
+Evaluating their adapters after expert SFT and their final one (``final_adapter``) on the
+demo's own tasks, with the demo's own evaluation, puts the measured
 effect in the demo's table within its time budget, each row labelled with where it came from:
 "this demo: ..." or "reference run (results/...): ...".
 
 Only the two adapters are unpacked (a few megabytes of a run that also holds trees and rows),
-into ``<demo>/reference/<name>/iter_<i>/adapter`` (a ``RunLayout``, so the run-summary code reads
+into ``<demo>/reference/<name>/iter_<i>/adapter`` or ``adapter_sft`` (a ``RunLayout``, so the
+run-summary code reads
 their evaluations as it reads any run's, and ``mctsep report`` shows their rows beside the demo's,
 named by the functions here as the printed table names them). A reference is used only where
 its adapters fit the demo: trained on the demo's environment (ALFWorld's also play the generated
@@ -46,6 +48,7 @@ Say = Callable[[str], None]
 LIVE = "this demo"  # how the table names the demo's own rows beside a reference run's
 FOLDER = "reference"  # <demo run>/reference/<name>/: the unpacked adapters and their evaluations
 CONFIG_FILE = "adapter_config.json"
+HEADLINE = "HEADLINE"  # results/<date>-<env>-reference/HEADLINE: the archive the demo leads with
 # The environments whose adapters play an environment's games: its own first, then those on the
 # same engine with the same prompts (ALFWorld's real games train what the generated ones test).
 TRAINED_ON: dict[str, tuple[str, ...]] = {"generated": ("generated", "alfworld")}
@@ -58,15 +61,44 @@ class ReferenceSkipped(Exception):
     """A reference run whose adapters cannot stand beside the demo's; the message says why."""
 
 
+@dataclass(frozen=True, order=True)
+class Adapted:
+    """One trained adapter of a run: iteration ``iteration``'s final one (``iter_<i>/adapter``:
+    after DPO, or expert SFT's for 0) or, ``before_dpo``, its SFT on B's (``adapter_sft``).
+    Ordered as the run trains them."""
+
+    iteration: int
+    before_dpo: bool = False
+
+    @property
+    def folder(self) -> str:
+        return f"iter_{self.iteration}/{'adapter_sft' if self.before_dpo else 'adapter'}"
+
+    def adapter(self, layout: RunLayout) -> Path:
+        i = self.iteration
+        return layout.adapter_sft(i) if self.before_dpo else layout.adapter(i)
+
+    def eval(self, layout: RunLayout) -> Path:
+        i = self.iteration
+        return layout.eval_sft(i) if self.before_dpo else layout.eval(i)
+
+    def name(self, carried_sft: bool = False) -> str:
+        return stage_name(self.iteration, before_dpo=self.before_dpo, carried_sft=carried_sft)
+
+
 @dataclass(frozen=True)
 class Reference:
     archive: Path  # the folder holding ARCHIVE.json
-    name: str  # how rows name it: results/<date>-<env>-reference
+    name: str  # how rows name it: results/<date>-<env>-reference (or .../<its archive>)
     slug: str  # its folder under <demo>/reference/
     env: str  # the environment it was trained on
     played_on: str  # the demo's environment
-    iterations: tuple[int, ...]  # adapters to evaluate: 0 (expert SFT) and the last iteration's
+    adapters: tuple[Adapted, ...]  # to evaluate: expert SFT's and the run's final one
     carried_sft: bool = False  # its loop.carry is after_sft_on_b (stage_name says so)
+
+    @property
+    def iterations(self) -> tuple[int, ...]:
+        return tuple(a.iteration for a in self.adapters)
 
     @property
     def label(self) -> str:
@@ -148,24 +180,47 @@ def search_roots() -> list[Path]:
     return roots
 
 
+def headline_archive(results: Path) -> Path:
+    """The archive a reference's results folder leads with: the one its ``HEADLINE`` file
+    names (the chain the README's headline row came from, e.g. a branch of the run that
+    measured better), else its ``run/``. Why a file: the run's own final stage need not be its
+    best (results/2026-12-24-alfworld-reference: iteration 1 after DPO 0.39, five passes of SFT
+    on B 0.54), and which one a newcomer sees first is the results folder's call."""
+    pointer = Path(results) / HEADLINE
+    if not pointer.is_file():
+        return Path(results) / "run"
+    lines = [ln.strip() for ln in pointer.read_text().splitlines()]
+    named = next((ln for ln in lines if ln and not ln.startswith("#")), "")
+    archive = Path(results) / named
+    if not named or Path(named).is_absolute() or ".." in Path(named).parts \
+            or not is_archive(archive):
+        raise ArchiveError(f"{pointer}: names {named!r}, not an archive folder beside it (no "
+                           f"{MANIFEST} there): write the folder's name, e.g. run")
+    return archive
+
+
 def find_archive(env: str, roots: Iterable[Path] | None = None) -> Path | None:
-    """The newest ``results/<date>-<source>-reference/run`` archive under ``roots`` for the
-    demo's environment ``env`` (its own environment's before another's; dates sort by name)."""
+    """The newest ``results/<date>-<source>-reference/`` folder's headline archive under
+    ``roots`` for the demo's environment ``env`` (its own environment's before another's; dates
+    sort by name)."""
     roots = search_roots() if roots is None else list(roots)
     for source in trained_on(env):
         found: dict[Path, Path] = {}
         for root in roots:
-            for manifest in Path(root).glob(f"results/*-{source}-reference/run/{MANIFEST}"):
-                found.setdefault(manifest.parent.resolve(), manifest.parent)
+            for folder in Path(root).glob(f"results/*-{source}-reference"):
+                if is_archive(folder / "run") or (folder / HEADLINE).is_file():
+                    found.setdefault(folder.resolve(), folder)
         if found:
-            return max(found.values(), key=lambda a: a.parent.name)
+            return headline_archive(max(found.values(), key=lambda f: f.name))
     return None
 
 
 def archive_of(path: Path) -> Path:
     """The archive ``--reference PATH`` names: the folder holding ARCHIVE.json, that file, or
-    the results folder whose ``run/`` holds it."""
+    a results folder (its headline archive: ``HEADLINE``'s, else ``run/``)."""
     path = Path(path)
+    if (path / HEADLINE).is_file():
+        return headline_archive(path)
     for candidate in (path, path.parent if path.name == MANIFEST else None, path / "run"):
         if candidate is not None and is_archive(candidate):
             return candidate
@@ -192,16 +247,31 @@ def _model_name(model: str | None) -> str:
     return Path(str(model or DEFAULT_MODEL).rstrip("/")).name.casefold()
 
 
-def _adapters(files: dict[str, Any]) -> list[int]:
-    """The iterations whose whole adapter (weights and config) the archive holds."""
+def _adapters(files: dict[str, Any]) -> list[Adapted]:
+    """The adapters whose weights and config the archive holds, in training order."""
     found = []
     for rel in files:
         parts = rel.split("/")
-        if len(parts) == 3 and parts[1:] == ["adapter", ADAPTER_FILE]:
+        if len(parts) == 3 and parts[1] in ("adapter", "adapter_sft") and parts[2] == ADAPTER_FILE:
             suffix = parts[0].removeprefix("iter_")
-            if suffix.isdigit() and f"iter_{suffix}/adapter/{CONFIG_FILE}" in files:
-                found.append(int(suffix))
+            if suffix.isdigit() and f"{parts[0]}/{parts[1]}/{CONFIG_FILE}" in files:
+                found.append(Adapted(int(suffix), before_dpo=parts[1] == "adapter_sft"))
     return sorted(found)
+
+
+def final_adapter(trained: Sequence[Adapted], carried_sft: bool) -> Adapted | None:
+    """The run's final policy among its ``trained`` adapters: its last iteration's, after DPO
+    (the paper), or after SFT on B where the run carries that one on (``loop.carry:
+    after_sft_on_b``) or the iteration trained no DPO (a branch measuring SFT on B, a run
+    between its stages). None before iteration 1 has trained one."""
+    later = [a for a in trained if a.iteration > 0]
+    if not later:
+        return None
+    last = max(a.iteration for a in later)
+    mine = {a.before_dpo: a for a in later if a.iteration == last}
+    if carried_sft and True in mine:
+        return mine[True]
+    return mine.get(False, mine.get(True))
 
 
 def open_reference(archive: Path, cfg: RunConfig, name: str, say: Say | None = None) -> Reference:
@@ -229,16 +299,18 @@ def open_reference(archive: Path, cfg: RunConfig, name: str, say: Say | None = N
         raise ReferenceSkipped(f"reference run {name} left out: trained on {modes[0]} "
                                f"observations, the demo plays {modes[1]} ones")
     trained = _adapters(files)
-    if 0 not in trained:
+    if Adapted(0) not in trained:
         raise ReferenceSkipped(f"reference run {name} left out: its archive holds no adapter "
                                "after expert SFT (iter_0/adapter) yet")
-    iterations = (0, trained[-1]) if trained[-1] > 0 else (0,)
+    carried = ref.loop.carry == "after_sft_on_b"
+    final = final_adapter(trained, carried)
+    adapters = (Adapted(0),) if final is None else (Adapted(0), final)
     demo_model = cfg.policy.model or DEFAULT_MODEL
     if ref.policy.backend != cfg.policy.backend:
         raise ReferenceSkipped(f"reference run {name} left out: trained on the "
                                f"{ref.policy.backend} backend, the demo runs {cfg.policy.backend}")
-    for i in iterations:
-        stored = stored_path(archive, files[f"iter_{i}/adapter/{CONFIG_FILE}"])
+    for adapted in adapters:
+        stored = stored_path(archive, files[f"{adapted.folder}/{CONFIG_FILE}"])
         try:
             base = read_json(stored, dict).get("base_model_name_or_path")
         except (UserError, OSError) as exc:  # damaged, or missing from an incomplete checkout
@@ -254,8 +326,7 @@ def open_reference(archive: Path, cfg: RunConfig, name: str, say: Say | None = N
                 say(f"note: reference run {name} was trained with policy.{key}={theirs[key]!r}; "
                     f"the demo plays it with {mine[key]!r}, as its own stages")
     slug = archive.parent.name if archive.name == "run" else archive.name
-    return Reference(archive, name, slug, env, demo_env, iterations,
-                     ref.loop.carry == "after_sft_on_b")
+    return Reference(archive, name, slug, env, demo_env, adapters, carried)
 
 
 def plan_reference(cfg: RunConfig, explicit: Path | None = None, say: Say = print,
@@ -281,9 +352,9 @@ def plan_reference(cfg: RunConfig, explicit: Path | None = None, say: Say = prin
     except ReferenceSkipped as exc:
         say(str(exc))
         return None
-    final = f" and after iteration {ref.iterations[-1]}" if len(ref.iterations) > 1 else ""
-    say(f"{ref.label}: its adapters after expert SFT{final} are evaluated on the same tasks "
-        "after this demo's own stages")
+    names = " and ".join(a.name(ref.carried_sft) for a in ref.adapters)
+    say(f"{ref.label}: its adapters {names} are evaluated on the same tasks after this demo's "
+        "own stages")
     return ref
 
 
@@ -292,10 +363,10 @@ def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     ``Pipeline.evaluate`` (same tasks, same cap, same policy settings; a finished evaluation is
     skipped on resume), as timed stages. Returns the reference's folder, a RunLayout."""
     layout = RunLayout(ref.folder(pipeline.layout.root))
-    for i in ref.iterations:
-        what = row_label(ref.label, stage_name(i, carried_sft=ref.carried_sft))  # meta.stage
-        adapter = unpack_folder(ref.archive, f"iter_{i}/adapter", layout.adapter(i))
-        pipeline.stage(f"eval: {what}", pipeline.evaluate, adapter, layout.eval(i), what)
+    for adapted in ref.adapters:
+        what = row_label(ref.label, adapted.name(ref.carried_sft))  # meta.stage
+        adapter = unpack_folder(ref.archive, adapted.folder, adapted.adapter(layout))
+        pipeline.stage(f"eval: {what}", pipeline.evaluate, adapter, adapted.eval(layout), what)
     return layout.root
 
 

@@ -259,14 +259,15 @@ def demo(
     ),
     reference: Path | None = typer.Option(
         None, "--reference", help="A reference run's archive (results/<date>-<env>-reference/"
-        "run) whose adapters after expert SFT and after its last iteration are evaluated beside "
-        "the demo's own stages (default: the newest committed one for the environment)."),
+        "run, or the results folder: the archive its HEADLINE names) whose adapters after "
+        "expert SFT and its final one are evaluated beside the demo's own stages (default: the "
+        "newest committed one for the environment)."),
     no_reference: bool = typer.Option(
         False, "--no-reference", help="Only the demo's own stages: no reference run's rows."),
 ) -> None:
     """The main job on the embedded default: base model, after expert SFT, after one MCTS-EP
     iteration, as one table, plus the report. Where a reference run is committed, its adapters
-    after expert SFT and after its last iteration are evaluated on the same tasks too, each row
+    after expert SFT and its final one are evaluated on the same tasks too, each row
     labelled with where it came from ("this demo: ..." or "reference run (results/...): ..."):
     the demo's one small iteration proves every stage runs, the reference shows the effect."""
     env = env or ("alfworld" if os.environ.get("ALFWORLD_DATA") else "generated")
