@@ -205,7 +205,28 @@ def test_an_sft_on_b_change_keeps_the_without_b_ablation(tmp_path: Path) -> None
     assert stale_timing("iteration 1: SFT on B", rule)
 
 
+def test_more_iterations_keep_every_stage_and_run_only_the_new_ones(
+    finished: tuple[Path, object], tmp_path: Path
+) -> None:
+    _, guide = finished
+    out, said = tmp_path / "longer", []
+    src, layout = branched(finished, out, "loop.iterations=2", said)
+    assert load_config(src.root).loop.iterations == 1
+    assert said[0].endswith(f"`mctsep run --resume {out}` runs iteration 2")
+    kept = [*kept_files(layout), layout.adapter(1) / WEIGHTS, layout.eval(1) / "eval.json"]
+    for path in kept:
+        assert path.read_bytes() == (src.root / path.relative_to(out)).read_bytes()
+    assert json.loads(layout.timings.read_text()) == json.loads(src.timings.read_text())
+
+    resumed: list[str] = []
+    Pipeline(load_config(out), out, say=resumed.append, policy_factory=lambda _a: guide).run()
+    assert not any(m.startswith(("phase 1", "iteration 1")) for m in resumed)
+    assert any(m.startswith("iteration 2: MCTS") for m in resumed)
+    assert (layout.eval(2) / "eval.json").is_file()
+
+
 @pytest.mark.parametrize(("sets", "message"), [
+    (["loop.iterations=0"], "it never drops finished ones"),
     (["search.c_puct=2.0"], "phase 1 or the search reads it"),
     (["train.learning_rate=0.1"], "phase 1 or the search reads it"),
     (["train.beta=0.5"], "already has these values"),

@@ -15,9 +15,10 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-# The run as the paper's protocol ran it, and the chain the headline comes from: five passes
-# over B in iteration 1, carried to iteration 2 (loop.carry: after_sft_on_b).
-FOLDERS = ("run", "branch_it2")
+# The run as the paper's protocol ran it; iteration 2 carried from five passes over B in
+# iteration 1 (loop.carry: after_sft_on_b), on B2 alone; and the chain the headline comes from,
+# the same over B1 and B2 (loop.b_scope: all).
+FOLDERS = ("run", "branch_it2", "branch_it2_all")
 
 
 def markers(folder: str) -> tuple[str, str]:

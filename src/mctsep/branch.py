@@ -22,6 +22,8 @@ What may change, and what it redoes:
   or of how fast later iterations learn (``AFTER_SEARCH_2``: ``loop.b_scope``,
   ``loop.lr_decay``) also keeps iteration 2's search: from its SFT on B on.
 - Where and how fast the run runs (``NOT_READ``): nothing.
+- More iterations (``EXTENDS``, ``loop.iterations`` raised): nothing; the resumed branch runs
+  the iterations after the source's (fewer are refused: they would drop finished stages).
 
 Everything after iteration 1's DPO depends on it (the w/o B ablation trains on its rows, iteration
 2 searches with its adapter), so those stages go too; phase 1, iteration 1's search, SFT on B and
@@ -60,6 +62,9 @@ AFTER_SEARCH_2 = ("loop.b_scope", "loop.lr_decay")
 # read by no stage's output (parallel.*: where the searches run; the rest: speed and logging)
 NOT_READ = ("parallel.", "search.memoise", "train.threads", "train.logging_steps",
             "train.checkpoint_steps", "train.dpo_shared_prompt")
+# raised, adds iterations after the source's and redoes nothing (no stage reads T: iteration
+# i's search tasks are a function of i and the seed alone, Pipeline.search_tasks)
+EXTENDS = "loop.iterations"
 # the report is drawn again from the files (`mctsep report`)
 REPORT = ("report.html", "plots", "trees")
 
@@ -70,7 +75,8 @@ class BranchError(UserError):
 
 
 def _free(key: str) -> bool:
-    return any(key.startswith(p) if p.endswith(".") else key == p for p in NOT_READ)
+    return key == EXTENDS or any(key.startswith(p) if p.endswith(".") else key == p
+                                 for p in NOT_READ)
 
 
 def changed_settings(before: RunConfig, after: RunConfig) -> dict[str, tuple[Any, Any]]:
@@ -81,7 +87,12 @@ def changed_settings(before: RunConfig, after: RunConfig) -> dict[str, tuple[Any
 
 
 def check_changes(changed: dict[str, tuple[Any, Any]]) -> None:
-    """Refuse a change that a stage the branch keeps has read."""
+    """Refuse a change that a stage the branch keeps has read, and fewer iterations."""
+    if EXTENDS in changed and changed[EXTENDS][1] < changed[EXTENDS][0]:
+        before, after = changed[EXTENDS]
+        raise BranchError(f"--set {EXTENDS}={after}: the source runs {before}; a branch adds "
+                          "iterations after the source's, it never drops finished ones (its "
+                          "stages are the earlier iterations' record)")
     for key in changed:
         if key not in (*MINING, *DPO_ONLY, *SFT_ON_B_ONLY, *LATER) and not _free(key):
             raise BranchError(
@@ -225,8 +236,13 @@ def branch(source: Path, out: Path, sets: list[str],
         redo = "iteration 2"
     else:
         redo = "iteration 1's DPO on P" if stale else "nothing"
-    say(f"branched {source} -> {out} ({what}); `mctsep run --resume {out}` redoes {redo} and "
-        "the stages after it")
+    then = f"redoes {redo} and the stages after it"
+    if EXTENDS in changed:
+        added = range(before.loop.iterations + 1, after.loop.iterations + 1)
+        more = f"iteration {added[0]}" if len(added) == 1 else \
+            f"iterations {added[0]}-{added[-1]}"
+        then = f"runs {more}" if redo == "nothing" else f"{then}, then {more}"
+    say(f"branched {source} -> {out} ({what}); `mctsep run --resume {out}` {then}")
     return changed
 
 

@@ -21,7 +21,8 @@ def branch(
         "search.pair_margin, search.pair_min_visits), of B's (search.b_rule), of SFT on B "
         "(train.b_epochs), of DPO (train.beta, train.rpo_alpha, train.dpo_learning_rate, "
         "...), what iteration 1 hands on (loop.carry), which B later SFT on B trains on "
-        "(loop.b_scope) or how fast later iterations learn (loop.lr_decay); repeatable."),
+        "(loop.b_scope) or how fast later iterations learn (loop.lr_decay), or more iterations "
+        "(loop.iterations); repeatable."),
 ) -> None:
     """Branch a run: keep its stages up to iteration 1's DPO (or SFT on B), change P's or B's
     mining, SFT on B's or DPO's settings, and redo from there with `mctsep run --resume OUT`.
@@ -32,5 +33,6 @@ def branch(
     train.b_epochs), which redoes SFT on B and its evaluation. Settings phase 1 or the search
     reads are refused: `mctsep run --imitation-from SOURCE` is for those. loop.carry alone
     keeps all of iteration 1 and redoes iteration 2 onwards; loop.b_scope or loop.lr_decay
-    alone also keeps iteration 2's search."""
+    alone also keeps iteration 2's search; a larger loop.iterations keeps everything and adds
+    the iterations after the source's."""
     make_branch(source, out, sets, say=lambda m: console.print(m, highlight=False))
