@@ -61,11 +61,10 @@ class ReferenceSkipped(Exception):
     """A reference run whose adapters cannot stand beside the demo's; the message says why."""
 
 
-@dataclass(frozen=True, order=True)
+@dataclass(frozen=True)
 class Adapted:
     """One trained adapter of a run: iteration ``iteration``'s final one (``iter_<i>/adapter``:
-    after DPO, or expert SFT's for 0) or, ``before_dpo``, its SFT on B's (``adapter_sft``).
-    Ordered as the run trains them."""
+    after DPO, or expert SFT's for 0) or, ``before_dpo``, its SFT on B's (``adapter_sft``)."""
 
     iteration: int
     before_dpo: bool = False
@@ -256,7 +255,7 @@ def _adapters(files: dict[str, Any]) -> list[Adapted]:
             suffix = parts[0].removeprefix("iter_")
             if suffix.isdigit() and f"{parts[0]}/{parts[1]}/{CONFIG_FILE}" in files:
                 found.append(Adapted(int(suffix), before_dpo=parts[1] == "adapter_sft"))
-    return sorted(found)
+    return sorted(found, key=lambda a: (a.iteration, not a.before_dpo))  # SFT on B, then DPO
 
 
 def final_adapter(trained: Sequence[Adapted], carried_sft: bool) -> Adapted | None:
