@@ -23,6 +23,11 @@ A branch (``mctsep branch``) shares most of its files with its source run: packe
 stored again; its manifest entry names the archive that holds it (``"archive"``, a path relative
 to this one, so the two move together in a clone). A branch of 11 MB of new stages then commits
 11 MB, not the source's 41 MB again.
+
+A DPO adapter that stacks its incoming adapter (``train.reference: start`` concatenates the two)
+is stored as the rank rows it adds, named ``adapter_model.tail.safetensors``; its entry names
+the adapter it stacks (``"stacked_on"``) and unpacking joins them back byte for byte
+(``mctsep.stacked_adapters``): half the bytes, never an approximation.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mctsep import stacked_adapters
 from mctsep.core.atomic import atomic_open, write_json
 from mctsep.core.cache_dir import cache_dir
 from mctsep.core.errors import UserError
@@ -46,6 +52,8 @@ FORMAT = 1
 FORMAT_WITH_BASE = 2  # some entries are stored by another archive ("archive" in the entry)
 READABLE = (FORMAT, FORMAT_WITH_BASE)
 ADAPTER_FILE = "adapter_model.safetensors"
+CONFIG_FILE = "adapter_config.json"
+TAIL_FILE = "adapter_model.tail.safetensors"  # a stacked adapter's own rank rows
 # the report (`mctsep report` draws it again from the files): report.html, plots/, trees/ at the
 # run's top level (a search's trees lie deeper, in iter_<i>/search/trees/, and are archived)
 REPORT = ("report.html", "plots", "trees")
@@ -111,11 +119,14 @@ def _read_manifest(archive: Path) -> dict[str, Any]:
     return manifest
 
 
-def _same_as_stored(src: Path, rel: str, stored: Path, entry: dict[str, Any]) -> bool:
-    """``src`` holds what ``stored`` (another archive's file for ``rel``) restores to. A rounded
-    adapter cannot be compared (the archive holds it in 16 bits); its size and mtime decide."""
+def _same_as_stored(src: Path, rel: str, archive: Path, entry: dict[str, Any]) -> bool:
+    """``src`` holds what ``archive``'s entry for ``rel`` restores to. A rounded adapter cannot
+    be compared (the archive holds it in 16 bits); its size and mtime decide."""
     if "rounded_to" in entry:
         return True
+    if "stacked_on" in entry:
+        return adapter_bytes(archive, entry) == src.read_bytes()
+    stored = stored_path(archive, entry)
     if entry["stored"] != rel:
         with gzip.open(stored, "rb") as fh:
             return fh.read() == src.read_bytes()
@@ -183,6 +194,84 @@ def round_adapter(folder: Path, dtype: str | None) -> bool:
     return True
 
 
+def adapter_bytes(archive: Path, entry: dict[str, Any],
+                  files: dict[str, Any] | None = None) -> bytes:
+    """The adapter file a manifest entry stores, as packed (16 bits): the stored file, or for a
+    stacked adapter its tail joined onto the adapter it stacks (looked up in the manifest of the
+    archive that holds the entry; ``files``: the entries of ``archive`` being packed, before its
+    manifest is written)."""
+    from safetensors.torch import load, load_file, save
+
+    holder = _holder(archive, entry)
+    if "stacked_on" not in entry:
+        return stored_path(archive, entry).read_bytes()
+    if files is None or "archive" in entry:
+        files = _read_manifest(holder)["files"]
+    first_entry = files.get(entry["stacked_on"])
+    if first_entry is None:
+        raise ArchiveError(f"{holder / MANIFEST}: {entry['stored']} stacks "
+                           f"{entry['stacked_on']}, which the archive does not list: the "
+                           "archive is incomplete (pack it again from the run)")
+    first = load(adapter_bytes(holder, first_entry, files))
+    tail = load_file(str(stored_path(archive, entry)))
+    return save(stacked_adapters.join(first, tail, entry["scale"]), metadata=entry.get("metadata"))
+
+
+def _store(src: Path, rel: str, target: Path, entry: dict[str, Any], adapter_dtype: str) -> None:
+    """Write ``src``'s stored form (gzipped JSON, 16-bit adapter, or a copy) to ``target``."""
+    if src.name == ADAPTER_FILE:
+        dtypes = tensor_dtypes(src)
+        entry["dtype"] = "/".join(sorted(dtypes))
+        if dtypes <= set(SIXTEEN_BITS):
+            _copy(src, target)
+        else:
+            cast_safetensors(src, target, adapter_dtype)
+            entry["rounded_to"] = adapter_dtype  # lossy: see the module docstring
+    elif rel.endswith(GZIPPED):
+        _gzip(src, target)
+    else:
+        _copy(src, target)
+
+
+def _stack(dest: Path, files: dict[str, Any], rel: str) -> bool:
+    """Store own adapter ``rel`` (stored whole) as its tail where it stacks another adapter of
+    the archive exactly; True when it now does. Marks it checked either way, so a later pack
+    does not look again."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file, save_file
+
+    entry = files[rel]
+    entry["stack_checked"] = True
+    whole_path = stored_path(dest, entry)
+    whole = load_file(str(whole_path))
+    for other in sorted(files):
+        theirs = files[other]
+        config = files.get(f"{other.rsplit('/', 1)[0]}/{CONFIG_FILE}") if "/" in other else None
+        if other == rel or not other.endswith(f"/{ADAPTER_FILE}") or "stacked_on" in theirs \
+                or config is None:
+            continue
+        scale = stacked_adapters.scale_of(read_json(stored_path(dest, config), dict))
+        first = load_file(str(stored_path(dest, theirs)))
+        tail = None if scale is None else stacked_adapters.split(whole, first, scale)
+        if tail is None:
+            continue
+        with safe_open(str(whole_path), framework="pt") as fh:
+            metadata = fh.metadata()
+        candidate = {**entry, "stored": f"{rel.rsplit('/', 1)[0]}/{TAIL_FILE}",
+                     "stacked_on": other, "scale": scale, "metadata": metadata}
+        target = dest / candidate["stored"]
+        tmp = _tmp(target)
+        save_file(tail, str(tmp), metadata=metadata)
+        tmp.replace(target)
+        if adapter_bytes(dest, candidate, files) != whole_path.read_bytes():
+            target.unlink()  # the join would not give the file back bit for bit: keep it whole
+            continue
+        whole_path.unlink()
+        files[rel] = candidate
+        return True
+    return False
+
+
 def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
          say: Callable[[str], None] | None = None, base: Path | None = None) -> PackResult:
     """Bring archive ``dest`` up to date with run folder ``run``; with ``base`` (another
@@ -221,27 +310,27 @@ def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
         if base is not None and theirs and theirs["size"] == entry["size"] \
                 and theirs["mtime_ns"] == entry["mtime_ns"]:
             held = stored_path(base, theirs)
-            if held.is_file() and _same_as_stored(src, rel, held, theirs):
+            if held.is_file() and _same_as_stored(src, rel, base, theirs):
                 holder = _holder(base, theirs).resolve()  # a base's base: the one that holds it
                 files[rel] = {**theirs, "archive": os.path.relpath(holder, dest.resolve())}
                 shared += 1
                 continue
         target = dest / entry["stored"]
         target.parent.mkdir(parents=True, exist_ok=True)
-        if src.name == ADAPTER_FILE:
-            dtypes = tensor_dtypes(src)
-            entry["dtype"] = "/".join(sorted(dtypes))
-            if dtypes <= set(SIXTEEN_BITS):
-                _copy(src, target)
-            else:
-                cast_safetensors(src, target, adapter_dtype)
-                entry["rounded_to"] = adapter_dtype  # lossy: see the module docstring
-        elif rel.endswith(GZIPPED):
-            _gzip(src, target)
-        else:
-            _copy(src, target)
+        _store(src, rel, target, entry, adapter_dtype)
         files[rel] = entry
         written += 1
+    for rel, entry in list(files.items()):  # a kept stacked adapter whose first half changed
+        if "stacked_on" in entry and "archive" not in entry \
+                and files.get(entry["stacked_on"]) != old.get(entry["stacked_on"]):
+            fresh = {k: entry[k] for k in ("size", "mtime_ns")} | {"stored": _stored_name(rel)}
+            _store(run / rel, rel, dest / fresh["stored"], fresh, adapter_dtype)
+            files[rel] = fresh
+            written += 1
+    for rel, entry in list(files.items()):
+        if rel.endswith(f"/{ADAPTER_FILE}") and "archive" not in entry \
+                and "stacked_on" not in entry and not entry.get("stack_checked"):
+            _stack(dest, files, rel)
     own = [e for e in files.values() if "archive" not in e]
     stored = {e["stored"] for e in own}
     removed = 0
@@ -297,7 +386,9 @@ def unpack(dest: Path, run: Path, only: str | None = None, link: bool = True) ->
         if target.is_file() and target.stat().st_mtime_ns >= entry["mtime_ns"]:
             continue
         target.parent.mkdir(parents=True, exist_ok=True)
-        if "rounded_to" in entry:
+        if "stacked_on" in entry:
+            _write_adapter(adapter_bytes(dest, entry), target, entry)
+        elif "rounded_to" in entry:
             cast_safetensors(src, target, entry["dtype"])
         elif entry["stored"] != rel:
             _gunzip(src, target)
@@ -309,6 +400,15 @@ def unpack(dest: Path, run: Path, only: str | None = None, link: bool = True) ->
     if link and name is None:  # a whole run, not the demo's pick of a reference's adapters
         remember(run, dest)
     return written
+
+
+def _write_adapter(data: bytes, target: Path, entry: dict[str, Any]) -> None:
+    """A joined stacked adapter to ``target``, back in its trained dtype where it was rounded."""
+    tmp = _tmp(target)
+    tmp.write_bytes(data)
+    tmp.replace(target)
+    if "rounded_to" in entry:
+        cast_safetensors(target, target, entry["dtype"])
 
 
 def remember(run: Path, dest: Path) -> None:
@@ -362,7 +462,8 @@ def usable_adapter(path: Path, cache: Path | None = None) -> Path:
             raise ArchiveError(f"{stored} is listed in {MANIFEST} but missing: the archive is "
                                "incomplete (check it out again)")
         digest.update(f"{name}\n".encode())
-        digest.update(stored.read_bytes())
+        digest.update(adapter_bytes(archive, entries[name]) if "stacked_on" in entries[name]
+                      else stored.read_bytes())
     dest = (cache or cache_dir()) / "adapters" / digest.hexdigest()[:16]
     return unpack_folder(archive, rel, dest)
 
