@@ -117,7 +117,7 @@ def test_a_stacked_adapter_whose_first_half_was_retrained_is_stored_whole_again(
     pack(run, dest)
     entry = json.loads((dest / MANIFEST).read_text())["files"][
         "iter_1/adapter/adapter_model.safetensors"]
-    assert "stacked_on" not in entry and entry["stack_checked"]
+    assert "stacked_on" not in entry
     assert not (dest / "iter_1" / "adapter" / TAIL_FILE).exists()
     fresh = tmp_path / "fresh"
     unpack(dest, fresh)

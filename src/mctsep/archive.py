@@ -235,13 +235,11 @@ def _store(src: Path, rel: str, target: Path, entry: dict[str, Any], adapter_dty
 
 def _stack(dest: Path, files: dict[str, Any], rel: str) -> bool:
     """Store own adapter ``rel`` (stored whole) as its tail where it stacks another adapter of
-    the archive exactly; True when it now does. Marks it checked either way, so a later pack
-    does not look again."""
+    the archive exactly; True when it now does."""
     from safetensors import safe_open
     from safetensors.torch import load_file, save_file
 
     entry = files[rel]
-    entry["stack_checked"] = True
     whole_path = stored_path(dest, entry)
     whole = load_file(str(whole_path))
     for other in sorted(files):
@@ -294,6 +292,7 @@ def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
     old: dict[str, Any] = last.get("files", {})
     shared_from: dict[str, Any] = {} if base is None else _read_manifest(base)["files"]
     files: dict[str, Any] = {}
+    fresh: list[str] = []  # written by this pack
     written = unchanged = shared = 0
     for src in _sources(run):
         rel = src.relative_to(run).as_posix()
@@ -319,17 +318,20 @@ def pack(run: Path, dest: Path, adapter_dtype: str = "float16",
         target.parent.mkdir(parents=True, exist_ok=True)
         _store(src, rel, target, entry, adapter_dtype)
         files[rel] = entry
+        fresh.append(rel)
         written += 1
     for rel, entry in list(files.items()):  # a kept stacked adapter whose first half changed
         if "stacked_on" in entry and "archive" not in entry \
                 and files.get(entry["stacked_on"]) != old.get(entry["stacked_on"]):
-            fresh = {k: entry[k] for k in ("size", "mtime_ns")} | {"stored": _stored_name(rel)}
-            _store(run / rel, rel, dest / fresh["stored"], fresh, adapter_dtype)
-            files[rel] = fresh
+            whole = {k: entry[k] for k in ("size", "mtime_ns")} | {"stored": _stored_name(rel)}
+            _store(run / rel, rel, dest / whole["stored"], whole, adapter_dtype)
+            files[rel] = whole
+            fresh.append(rel)
             written += 1
-    for rel, entry in list(files.items()):
-        if rel.endswith(f"/{ADAPTER_FILE}") and "archive" not in entry \
-                and "stacked_on" not in entry and not entry.get("stack_checked"):
+    # only adapters written now: one stored earlier may be referenced by a branch's archive
+    # under its stored name, which restacking it would take away
+    for rel in fresh:
+        if rel.endswith(f"/{ADAPTER_FILE}"):
             _stack(dest, files, rel)
     own = [e for e in files.values() if "archive" not in e]
     stored = {e["stored"] for e in own}
