@@ -145,10 +145,11 @@ def test_the_demo_finds_unpacks_evaluates_and_labels_the_reference(
         assert report["meta"]["stage"] == f"{ref.label}: {stage}"
         assert report["meta"]["adapter"] == str(layout.adapter(i))
         assert report["overall"]["tasks"] == 2  # the demo's eval tasks
-    # just the two adapters (no trees, rows or config of the reference), nothing half-written
+    # just the two adapters and the config (no trees or rows of the reference), nothing
+    # half-written
     parts = {p.relative_to(folder).parts[:2] for p in folder.rglob("*") if p.is_file()}
-    assert parts == {("iter_0", "adapter"), ("iter_0", "eval"), ("iter_1", "adapter"),
-                     ("iter_1", "eval")}
+    assert parts == {("config.yaml",), ("iter_0", "adapter"), ("iter_0", "eval"),
+                     ("iter_1", "adapter"), ("iter_1", "eval")}
     assert not [p for p in folder.rglob("*") if p.name.startswith(".")]
     timings = json.loads(RunLayout(demo).timings.read_text())
     assert f"eval: {ref.label}: after expert SFT" in timings
@@ -187,6 +188,9 @@ def test_a_reference_carried_from_sft_on_b_is_named_so_in_its_evaluations(
               for i in ref.iterations]
     assert stages == [f"{ref.label}: after expert SFT",
                       f"{ref.label}: after MCTS-EP iteration 2, from iteration 1's SFT on B"]
+    # and the demo's printed table, read from the folder, names the row as meta.stage does
+    assert [r["stage"] for r in table_rows(stage_table(folder))] == [
+        "after expert SFT", "after MCTS-EP iteration 2, from iteration 1's SFT on B"]
 
 
 @pytest.mark.parametrize(("trained", "carried", "final"), [

@@ -33,6 +33,7 @@ from mctsep.archive import (
     ArchiveError,
     is_archive,
     stored_path,
+    unpack,
     unpack_folder,
 )
 from mctsep.config import DEFAULT_MODEL, RunConfig
@@ -362,6 +363,9 @@ def evaluate_reference(pipeline: Pipeline, ref: Reference) -> Path:
     ``Pipeline.evaluate`` (same tasks, same cap, same policy settings; a finished evaluation is
     skipped on resume), as timed stages. Returns the reference's folder, a RunLayout."""
     layout = RunLayout(ref.folder(pipeline.layout.root))
+    # the reference's config.yaml beside its adapters, so its table names stages as the run
+    # did (loop.carry: "after MCTS-EP iteration 2, from iteration 1's SFT on B")
+    unpack(ref.archive, layout.root, only=layout.config.name, link=False)
     for adapted in ref.adapters:
         what = row_label(ref.label, adapted.name(ref.carried_sft))  # meta.stage
         adapter = unpack_folder(ref.archive, adapted.folder, adapted.adapter(layout))
