@@ -66,6 +66,7 @@ def write_adapter(folder: Path, tensors: dict[str, torch.Tensor], rank: int) -> 
 
 
 def stacked_run(root: Path) -> tuple[Path, Path]:
+    """A run folder with iteration 1's SFT-on-B adapter and a DPO adapter stacking it."""
     (root / "config.yaml").parent.mkdir(parents=True, exist_ok=True)
     (root / "config.yaml").write_text("env: {name: generated}\n")
     sft = write_adapter(root / "iter_1" / "adapter_sft", lora(4, 0), 4)
@@ -74,23 +75,38 @@ def stacked_run(root: Path) -> tuple[Path, Path]:
     return sft, dpo
 
 
+def packed_run(tmp_path: Path) -> tuple[Path, Path, Path, Path]:
+    """(run folder, its archive, SFT adapter file, DPO adapter file), packed once."""
+    run, dest = tmp_path / "run", tmp_path / "archive"
+    sft, dpo = stacked_run(run)
+    pack(run, dest)
+    return run, dest, sft, dpo
+
+
+def restored(dest: Path, into: Path) -> bytes:
+    """The DPO adapter file unpacked from archive ``dest`` into ``into``."""
+    unpack(dest, into)
+    return (into / "iter_1" / "adapter" / "adapter_model.safetensors").read_bytes()
+
+
+def dpo_entry(dest: Path) -> dict[str, object]:
+    """The archive's manifest entry for iteration 1's DPO adapter."""
+    return json.loads((dest / MANIFEST).read_text())["files"][
+        "iter_1/adapter/adapter_model.safetensors"]
+
+
 def test_the_archive_stores_a_stacked_adapter_as_its_tail_and_restores_it_bit_for_bit(
     tmp_path: Path
 ) -> None:
-    run = tmp_path / "run"
-    sft, dpo = stacked_run(run)
-    dest = tmp_path / "archive"
-    pack(run, dest)
-    entry = json.loads((dest / MANIFEST).read_text())["files"][
-        "iter_1/adapter/adapter_model.safetensors"]
+    run, dest, sft, dpo = packed_run(tmp_path)
+    entry = dpo_entry(dest)
     assert entry["stacked_on"] == "iter_1/adapter_sft/adapter_model.safetensors"
     assert entry["scale"] == 2.0 and entry["stored"] == f"iter_1/adapter/{TAIL_FILE}"
     assert not (dest / "iter_1" / "adapter" / "adapter_model.safetensors").exists()
     tail = dest / "iter_1" / "adapter" / TAIL_FILE
     assert tail.stat().st_size < 0.6 * dpo.stat().st_size
     fresh = tmp_path / "fresh"
-    unpack(dest, fresh)
-    assert (fresh / "iter_1/adapter/adapter_model.safetensors").read_bytes() == dpo.read_bytes()
+    assert restored(dest, fresh) == dpo.read_bytes()
     assert (fresh / "iter_1/adapter_sft/adapter_model.safetensors").read_bytes() == sft.read_bytes()
     # the demo's pick of one adapter and `mctsep eval --adapter` take it whole too
     picked = tmp_path / "picked"
@@ -109,35 +125,23 @@ def test_the_archive_stores_a_stacked_adapter_as_its_tail_and_restores_it_bit_fo
 def test_a_stacked_adapter_whose_first_half_was_retrained_is_stored_whole_again(
     tmp_path: Path
 ) -> None:
-    run = tmp_path / "run"
-    _, dpo = stacked_run(run)
-    dest = tmp_path / "archive"
-    pack(run, dest)
+    run, dest, _, dpo = packed_run(tmp_path)
     write_adapter(run / "iter_1" / "adapter_sft", lora(4, 7), 4)  # SFT on B redone, DPO kept
     pack(run, dest)
-    entry = json.loads((dest / MANIFEST).read_text())["files"][
-        "iter_1/adapter/adapter_model.safetensors"]
-    assert "stacked_on" not in entry
+    assert "stacked_on" not in dpo_entry(dest)
     assert not (dest / "iter_1" / "adapter" / TAIL_FILE).exists()
-    fresh = tmp_path / "fresh"
-    unpack(dest, fresh)
-    assert (fresh / "iter_1/adapter/adapter_model.safetensors").read_bytes() == dpo.read_bytes()
+    assert restored(dest, tmp_path / "fresh") == dpo.read_bytes()
 
 
 def test_a_branch_shares_a_stacked_adapter_with_its_source(tmp_path: Path) -> None:
-    run = tmp_path / "run"
-    _, dpo = stacked_run(run)
-    source = tmp_path / "results" / "run"
-    pack(run, source)
+    _, source, _, dpo = packed_run(tmp_path)
     branch = tmp_path / "branch"
     unpack(source, branch, link=False)
     (branch / "config.yaml").write_text("env: {name: generated}\nloop: {iterations: 2}\n")
     dest = tmp_path / "results" / "branch"
     result = pack(branch, dest, base=source)
     assert result.shared == 4 and not (dest / "iter_1").exists()
-    fresh = tmp_path / "fresh"
-    unpack(dest, fresh)
-    assert (fresh / "iter_1/adapter/adapter_model.safetensors").read_bytes() == dpo.read_bytes()
+    assert restored(dest, tmp_path / "fresh") == dpo.read_bytes()
 
 
 def test_a_dpo_adapter_peft_concatenated_is_stacked_and_loads_back(tmp_path: Path) -> None:
@@ -167,9 +171,8 @@ def test_a_dpo_adapter_peft_concatenated_is_stacked_and_loads_back(tmp_path: Pat
     assert next(iter(whole.values())).dtype == torch.float32
     dest = tmp_path / "archive"
     pack(run, dest)
-    entry = json.loads((dest / MANIFEST).read_text())["files"][
-        "iter_1/adapter/adapter_model.safetensors"]
-    assert entry["stacked_on"].startswith("iter_1/adapter_sft/") and entry["rounded_to"]
+    entry = dpo_entry(dest)
+    assert str(entry["stacked_on"]).startswith("iter_1/adapter_sft/") and entry["rounded_to"]
     fresh = tmp_path / "fresh"
     unpack(dest, fresh)
     back = load_file(str(fresh / "iter_1" / "adapter" / "adapter_model.safetensors"))
