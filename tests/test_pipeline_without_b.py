@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from mctsep.archive import tensor_dtypes
+from mctsep.archive import MANIFEST, adapter_bytes, tensor_dtypes
 from mctsep.config import EnvConfig, LoopConfig, RunConfig
 from mctsep.core.errors import TrainError
 from mctsep.core.layout import RunLayout
@@ -126,10 +126,13 @@ def test_w_o_b_trains_iteration_1s_p_from_the_expert_adapter_and_is_skipped_on_r
     assert report["meta"]["adapter"] == str(layout.adapter_without_b)
     timings = list(json.loads(layout.timings.read_text()))
     assert timings[timings.index("iteration 1: eval after DPO") + 1:] == ABLATION
-    # packed: its adapter bit for bit (rounded when trained), its JSON files gzipped
+    # packed: its adapter bit for bit (rounded when trained), its JSON files gzipped; DPO's
+    # "start" reference stacks the expert adapter, so the archive stores the rank it adds
     packed = archive / "ablation" / "without_b"
-    assert (packed / "adapter" / WEIGHTS).read_bytes() == \
-        (layout.adapter_without_b / WEIGHTS).read_bytes()
+    entry = json.loads((archive / MANIFEST).read_text())["files"][
+        f"ablation/without_b/adapter/{WEIGHTS}"]
+    assert entry["stacked_on"] == f"iter_0/adapter/{WEIGHTS}"
+    assert adapter_bytes(archive, entry) == (layout.adapter_without_b / WEIGHTS).read_bytes()
     for rel in ("dpo_log.json", "preference.json", "eval/eval.json"):
         assert (packed / f"{rel}.gz").is_file(), rel
     assert not list(archive.rglob("*pending*"))
