@@ -134,9 +134,11 @@ loop:
   eval_text_proposals: null
   heldout_fraction: 0.2
   carry: after_dpo
+  b_scope: iteration
+  lr_decay: 1.0
   seed: 0
 parallel:
-  workers: 1
+  workers: 2
   ray_address: null
   task_timeout: null
   threads_per_worker: null
