@@ -405,12 +405,18 @@ def unpack(dest: Path, run: Path, only: str | None = None, link: bool = True) ->
 
 
 def _write_adapter(data: bytes, target: Path, entry: dict[str, Any]) -> None:
-    """A joined stacked adapter to ``target``, back in its trained dtype where it was rounded."""
-    tmp = _tmp(target)
-    tmp.write_bytes(data)
-    tmp.replace(target)
-    if "rounded_to" in entry:
-        cast_safetensors(target, target, entry["dtype"])
+    """A joined stacked adapter to ``target``, back in its trained dtype where it was rounded;
+    ``target`` appears only whole and in that dtype (a killed unpack leaves no 16-bit copy that
+    the next unpack would take as restored)."""
+    joined = target.with_name(f".{target.name}.joined")
+    joined.write_bytes(data)
+    try:
+        if "rounded_to" in entry:
+            cast_safetensors(joined, target, entry["dtype"])
+        else:
+            joined.replace(target)
+    finally:
+        joined.unlink(missing_ok=True)
 
 
 def remember(run: Path, dest: Path) -> None:
