@@ -202,9 +202,9 @@ def adapter_bytes(archive: Path, entry: dict[str, Any],
     manifest is written)."""
     from safetensors.torch import load, load_file, save
 
-    holder = _holder(archive, entry)
     if "stacked_on" not in entry:
         return stored_path(archive, entry).read_bytes()
+    holder = _holder(archive, entry)
     if files is None or "archive" in entry:
         files = _read_manifest(holder)["files"]
     first_entry = files.get(entry["stacked_on"])
@@ -244,9 +244,10 @@ def _stack(dest: Path, files: dict[str, Any], rel: str) -> bool:
     whole = load_file(str(whole_path))
     for other in sorted(files):
         theirs = files[other]
-        config = files.get(f"{other.rsplit('/', 1)[0]}/{CONFIG_FILE}") if "/" in other else None
-        if other == rel or not other.endswith(f"/{ADAPTER_FILE}") or "stacked_on" in theirs \
-                or config is None:
+        if other == rel or not other.endswith(f"/{ADAPTER_FILE}") or "stacked_on" in theirs:
+            continue
+        config = files.get(f"{other.rsplit('/', 1)[0]}/{CONFIG_FILE}")
+        if config is None:
             continue
         scale = stacked_adapters.scale_of(read_json(stored_path(dest, config), dict))
         first = load_file(str(stored_path(dest, theirs)))
@@ -455,7 +456,7 @@ def usable_adapter(path: Path, cache: Path | None = None) -> Path:
     Why: the acceptance of a committed run is that ``mctsep eval --adapter results/.../adapter``
     re-evaluates a stage on a fresh clone, and PEFT reads no gzipped config."""
     path = Path(path).expanduser()
-    if (path / "adapter_config.json").is_file() or not (path / "adapter_config.json.gz").is_file():
+    if (path / CONFIG_FILE).is_file() or not (path / f"{CONFIG_FILE}.gz").is_file():
         return path  # a plain folder, or not an adapter at all: loading says what is missing
     found = archived_folder(path)
     if found is None:

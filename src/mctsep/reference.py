@@ -29,6 +29,7 @@ from rich.table import Table
 
 from mctsep.archive import (
     ADAPTER_FILE,
+    CONFIG_FILE,
     MANIFEST,
     ArchiveError,
     is_archive,
@@ -48,7 +49,6 @@ Say = Callable[[str], None]
 
 LIVE = "this demo"  # how the table names the demo's own rows beside a reference run's
 FOLDER = "reference"  # <demo run>/reference/<name>/: the unpacked adapters and their evaluations
-CONFIG_FILE = "adapter_config.json"
 HEADLINE = "HEADLINE"  # results/<date>-<env>-reference/HEADLINE: the archive the demo leads with
 # The environments whose adapters play an environment's games: its own first, then those on the
 # same engine with the same prompts (ALFWorld's real games train what the generated ones test).
